@@ -1,0 +1,57 @@
+"""popbal: where grains of each size end up in a flowing granular bed.
+
+Pipeline: kinematic fields (:mod:`popbal.fields`) → closures
+(:mod:`popbal.closures`) → finite-volume operator (:mod:`popbal.operator`) →
+solvers (:mod:`popbal.solvers`) → outputs (:mod:`popbal.io`, :mod:`popbal.plotting`).
+"""
+
+from importlib.metadata import PackageNotFoundError, version
+
+from popbal.closures import (
+    HarmonicScaling,
+    PowerLawScaling,
+    SegregationParameters,
+    StressScaling,
+    diffusivity,
+    segregation_velocity,
+)
+from popbal.fields import (
+    KinematicField,
+    PerpetualAvalancheParameters,
+    ProjectionReport,
+    RectilinearGrid,
+    default_field,
+    perpetual_avalanche,
+)
+from popbal.io import load_field, save_field
+from popbal.operator import IntruderTransport
+from popbal.solvers import IntruderDensity, IntruderEvolution, IntruderPDE, evolve_intruder, steady_intruder
+
+try:
+    __version__ = version("popbal")
+except PackageNotFoundError:  # running from a source tree that is not installed
+    __version__ = "0.0.0+unknown"
+
+__all__ = [
+    "HarmonicScaling",
+    "IntruderDensity",
+    "IntruderEvolution",
+    "IntruderPDE",
+    "IntruderTransport",
+    "KinematicField",
+    "PerpetualAvalancheParameters",
+    "PowerLawScaling",
+    "ProjectionReport",
+    "RectilinearGrid",
+    "SegregationParameters",
+    "StressScaling",
+    "__version__",
+    "default_field",
+    "diffusivity",
+    "evolve_intruder",
+    "load_field",
+    "perpetual_avalanche",
+    "save_field",
+    "segregation_velocity",
+    "steady_intruder",
+]

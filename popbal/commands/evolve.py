@@ -1,0 +1,63 @@
+"""``popbal evolve``: intruder densities after a finite time of flow, by implicit stepping."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from popbal.commands.common import (
+    PAPER_SIZE_RATIOS,
+    add_field_arguments,
+    add_model_arguments,
+    load_kinematics,
+    model_configuration,
+    ratio_list,
+)
+from popbal.io.intruder_outputs import write_intruder_outputs
+from popbal.io.metadata import run_metadata
+from popbal.operator.transport import IntruderTransport
+from popbal.solvers.transient import DEFAULT_TIME_STEP, evolve_intruder
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser("evolve", help="intruder densities after t_end of flow from a uniform start")
+    parser.add_argument("--t-end", type=float, default=100.0, help="duration of flow, s (default %(default)s)")
+    parser.add_argument("--dt", type=float, default=DEFAULT_TIME_STEP, help="implicit step, s (default %(default)s)")
+    parser.add_argument(
+        "--ratio", type=ratio_list, default=list(PAPER_SIZE_RATIOS), metavar="R[,R...]",
+        help="intruder sizes s/s̄ (default: the paper's five)",
+    )
+    add_field_arguments(parser)
+    add_model_arguments(parser)
+    parser.add_argument("--out", type=Path, default=Path("popbal-evolve"), help="output directory (default %(default)s)")
+    parser.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    field = load_kinematics(args)
+    transport = IntruderTransport(field)
+    runs = [
+        evolve_intruder(
+            field, ratio, args.t_end, dt=args.dt, c=args.c, tau=args.tau, closure=args.closure, progress=True
+        )
+        for ratio in args.ratio
+    ]
+    configuration = {"command": "evolve", "t_end": args.t_end, "dt": args.dt, "size_ratios": list(args.ratio)}
+    summary = write_intruder_outputs(
+        args.out,
+        field,
+        args.ratio,
+        [run.density for run in runs],
+        [transport.cell_drift(run.size_ratio, run.params) for run in runs],
+        [{"mass_error": run.mass_error, "solve_time_s": run.info["wall_time"], "n_steps": run.info["n_steps"]} for run in runs],
+        run_metadata({**configuration, **model_configuration(args)}, field.metadata),
+        title=f"after {args.t_end:g} s",
+        stem="evolve",
+    )
+    for entry in summary["sizes"]:
+        print(
+            f"s/s̄ = {entry['size_ratio']:<4g} peak at (x, z) = ({entry['peak_x']:.3f}, {entry['peak_z']:.3f}) m, "
+            f"{entry['mass_within_3cm']:.3f} within 3 cm, mass error {entry['mass_error']:.1e}"
+        )
+    print(f"wrote {args.out}/summary.json, {summary['figure']} and {len(summary['sizes'])} VTU files")
+    return 0

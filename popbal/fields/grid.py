@@ -1,0 +1,211 @@
+"""Rectilinear (x, z) cell-centred grid with an optional mask of active cells."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+from scipy import ndimage
+
+from popbal.checks import require_finite, require_shape
+
+
+@dataclass(frozen=True, eq=False)
+class OpenFaces:
+    """The open faces of a grid as a flat list (x-faces first, then z-faces).
+
+    Attributes
+    ----------
+    n_x : int
+        Number of open x-faces; entries ``[:n_x]`` are x-faces, ``[n_x:]`` z-faces.
+    x_index, z_index : tuple of ndarray
+        ``(i, j)`` face indices into the (nx + 1, nz) and (nx, nz + 1) face arrays.
+    lower, upper : ndarray of int
+        Flat (C-order) index of the cell below / above the face (smaller / larger x or z).
+    length : ndarray
+        Face length, m.
+    spacing : ndarray
+        Distance between the two cell centres, m.
+    """
+
+    n_x: int
+    x_index: tuple[np.ndarray, np.ndarray]
+    z_index: tuple[np.ndarray, np.ndarray]
+    lower: np.ndarray
+    upper: np.ndarray
+    length: np.ndarray
+    spacing: np.ndarray
+
+    def gather(self, x_face_values: np.ndarray, z_face_values: np.ndarray) -> np.ndarray:
+        """Flatten values on (nx + 1, nz) x-faces and (nx, nz + 1) z-faces to open-face order."""
+        return np.concatenate((x_face_values[self.x_index], z_face_values[self.z_index]))
+
+    def scatter(self, values: np.ndarray, shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+        """Inverse of :meth:`gather`: zero-filled x-face and z-face arrays for a grid of ``shape``."""
+        nx, nz = shape
+        x_faces = np.zeros((nx + 1, nz))
+        z_faces = np.zeros((nx, nz + 1))
+        x_faces[self.x_index] = values[: self.n_x]
+        z_faces[self.z_index] = values[self.n_x :]
+        return x_faces, z_faces
+
+
+@dataclass(frozen=True, eq=False)
+class RectilinearGrid:
+    """Cell-centred rectilinear grid of the (x, z) plane.
+
+    Parameters
+    ----------
+    x_edges : array_like, shape (nx + 1,)
+        Strictly increasing cell edges along the belt, m.
+    z_edges : array_like, shape (nz + 1,)
+        Strictly increasing cell edges normal to the belt, m.
+    mask : array_like of bool, shape (nx, nz), optional
+        ``True`` for cells inside the bed. All cells are active by default.
+        Faces between an active and an inactive cell are walls.
+    """
+
+    x_edges: np.ndarray
+    z_edges: np.ndarray
+    mask: np.ndarray = field(default=None)  # type: ignore[assignment]
+
+    def __post_init__(self) -> None:
+        for name in ("x_edges", "z_edges"):
+            edges = np.asarray(getattr(self, name), dtype=float)
+            if edges.ndim != 1 or edges.size < 2:
+                raise ValueError(f"{name} must be a 1D array of at least 2 edges, got shape {edges.shape}")
+            require_finite(name, edges)
+            if np.any(np.diff(edges) <= 0):
+                raise ValueError(f"{name} must be strictly increasing")
+            edges.setflags(write=False)
+            object.__setattr__(self, name, edges)
+        shape = (self.x_edges.size - 1, self.z_edges.size - 1)
+        if self.mask is None:
+            mask = np.ones(shape, dtype=bool)
+        else:
+            mask = np.asarray(self.mask)
+            require_shape("mask", mask, shape)
+            if mask.dtype != bool:
+                raise ValueError(f"mask must be boolean, got dtype {mask.dtype}")
+            mask = mask.copy()
+        if not mask.any():
+            raise ValueError("mask has no active cell")
+        mask.setflags(write=False)
+        object.__setattr__(self, "mask", mask)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """Number of cells ``(nx, nz)``."""
+        return (self.x_edges.size - 1, self.z_edges.size - 1)
+
+    @cached_property
+    def x(self) -> np.ndarray:
+        """Cell centres along x, m, shape (nx,)."""
+        return 0.5 * (self.x_edges[1:] + self.x_edges[:-1])
+
+    @cached_property
+    def z(self) -> np.ndarray:
+        """Cell centres along z, m, shape (nz,)."""
+        return 0.5 * (self.z_edges[1:] + self.z_edges[:-1])
+
+    @cached_property
+    def dx(self) -> np.ndarray:
+        """Cell widths along x, m, shape (nx,)."""
+        return np.diff(self.x_edges)
+
+    @cached_property
+    def dz(self) -> np.ndarray:
+        """Cell heights along z, m, shape (nz,)."""
+        return np.diff(self.z_edges)
+
+    @cached_property
+    def cell_area(self) -> np.ndarray:
+        """Cell areas (2D volumes), m², shape (nx, nz)."""
+        return np.outer(self.dx, self.dz)
+
+    @property
+    def is_uniform(self) -> bool:
+        """Whether both spacings are constant (to 1e-10 relative)."""
+        return bool(np.allclose(self.dx, self.dx[0], rtol=1e-10) and np.allclose(self.dz, self.dz[0], rtol=1e-10))
+
+    @cached_property
+    def open_x_faces(self) -> np.ndarray:
+        """Interior x-faces joining two active cells, bool, shape (nx + 1, nz)."""
+        open_faces = np.zeros((self.shape[0] + 1, self.shape[1]), dtype=bool)
+        open_faces[1:-1] = self.mask[1:] & self.mask[:-1]
+        return open_faces
+
+    @cached_property
+    def open_z_faces(self) -> np.ndarray:
+        """Interior z-faces joining two active cells, bool, shape (nx, nz + 1)."""
+        open_faces = np.zeros((self.shape[0], self.shape[1] + 1), dtype=bool)
+        open_faces[:, 1:-1] = self.mask[:, 1:] & self.mask[:, :-1]
+        return open_faces
+
+    @cached_property
+    def x_face_spacing(self) -> np.ndarray:
+        """Distance between the centres either side of each x-face, m, shape (nx + 1,).
+
+        Boundary faces carry the half-cell distance; they are walls and only
+        used for one-sided differences.
+        """
+        return np.diff(np.concatenate(([self.x_edges[0]], self.x, [self.x_edges[-1]])))
+
+    @cached_property
+    def z_face_spacing(self) -> np.ndarray:
+        """Distance between the centres either side of each z-face, m, shape (nz + 1,)."""
+        return np.diff(np.concatenate(([self.z_edges[0]], self.z, [self.z_edges[-1]])))
+
+    @cached_property
+    def faces(self) -> OpenFaces:
+        """Every open face, x-faces first, with the cells it joins and its geometry."""
+        nx, nz = self.shape
+        index = np.arange(nx * nz).reshape(nx, nz)
+        ix, jx = np.nonzero(self.open_x_faces)
+        iz, jz = np.nonzero(self.open_z_faces)
+        return OpenFaces(
+            n_x=int(ix.size),
+            x_index=(ix, jx),
+            z_index=(iz, jz),
+            lower=np.concatenate((index[ix - 1, jx], index[iz, jz - 1])),
+            upper=np.concatenate((index[ix, jx], index[iz, jz])),
+            length=np.concatenate((self.dz[jx], self.dx[iz])),
+            spacing=np.concatenate((self.x_face_spacing[ix], self.z_face_spacing[jz])),
+        )
+
+    def connected_components(self) -> int:
+        """Number of face-connected pieces of the active region."""
+        _, count = ndimage.label(self.mask)
+        return int(count)
+
+    def require_connected(self) -> None:
+        """Raise if the active region is split into disconnected pieces."""
+        count = self.connected_components()
+        if count > 1:
+            raise ValueError(
+                f"the mask splits the bed into {count} disconnected pieces: grains cannot pass between "
+                "them, so the steady state is not unique; give a mask whose active cells are face-connected"
+            )
+
+    def integrate(self, values: np.ndarray) -> float:
+        """Area integral of cell values over the active cells, (unit of values)·m²."""
+        return float(np.sum(np.where(self.mask, values, 0.0) * self.cell_area))
+
+    @classmethod
+    def uniform(cls, shape: tuple[int, int], length: float, depth: float, mask: np.ndarray | None = None) -> RectilinearGrid:
+        """Uniform grid of ``shape`` cells on ``[0, length] × [0, depth]`` (m)."""
+        nx, nz = _require_shape_tuple(shape)
+        if not (length > 0 and depth > 0):
+            raise ValueError(f"length and depth must be > 0, got {length} and {depth}")
+        return cls(np.linspace(0.0, length, nx + 1), np.linspace(0.0, depth, nz + 1), mask)
+
+
+def _require_shape_tuple(shape: tuple[int, int]) -> tuple[int, int]:
+    try:
+        nx, nz = (int(n) for n in shape)
+    except (TypeError, ValueError):
+        raise ValueError(f"shape must be a pair (nx, nz) of cell counts, got {shape!r}") from None
+    if nx < 1 or nz < 1 or (nx, nz) != tuple(shape):
+        raise ValueError(f"shape must be a pair of positive integers (nx, nz), got {shape!r}")
+    return nx, nz

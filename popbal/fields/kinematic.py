@@ -1,0 +1,280 @@
+"""The bulk kinematics of a monodisperse flow: mean velocity and kinetic stress on a grid."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from functools import cached_property
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from popbal.checks import require_finite, require_shape
+from popbal.fields.differences import cell_derivative, face_interpolate, face_normal_derivative
+from popbal.fields.grid import RectilinearGrid
+from popbal.fields.projection import ProjectionReport, face_fluxes, project_divergence_free, velocity_divergence
+
+#: Largest |∇·u| · cell size / max|u| accepted as "discretely divergence-free".
+DIVERGENCE_TOLERANCE = 1e-9
+
+
+class KinematicField:
+    r"""Time-averaged kinematics of the bulk flow on a rectilinear (x, z) grid.
+
+    The bulk velocity is stored as face-normal components that are discretely
+    divergence-free and vanish on walls and mask edges; the kinetic stress
+    :math:`K = \langle u' \otimes u' \rangle` (compression-positive, m²/s²) is
+    stored at cell centres.
+
+    Use :meth:`from_arrays` for cell-centred (measured) velocities, which are
+    projected, or :meth:`from_stream_function` for analytic fields.
+
+    Parameters
+    ----------
+    grid : RectilinearGrid
+        Grid and mask of active cells.
+    ux_face : ndarray, shape (nx + 1, nz)
+        Velocity normal to the x-faces, m/s.
+    uz_face : ndarray, shape (nx, nz + 1)
+        Velocity normal to the z-faces, m/s.
+    Kxx, Kxz, Kzz : ndarray, shape (nx, nz)
+        Kinetic stress components, m²/s². Values in inactive cells are ignored.
+    metadata : mapping, optional
+        Provenance (source, parameters, ...), carried into every output.
+    projection : ProjectionReport, optional
+        Report of the projection that produced the velocities, if any.
+    """
+
+    def __init__(
+        self,
+        grid: RectilinearGrid,
+        ux_face: ArrayLike,
+        uz_face: ArrayLike,
+        Kxx: ArrayLike,
+        Kxz: ArrayLike,
+        Kzz: ArrayLike,
+        *,
+        metadata: Mapping[str, Any] | None = None,
+        projection: ProjectionReport | None = None,
+    ) -> None:
+        if not isinstance(grid, RectilinearGrid):
+            raise TypeError(f"grid must be a RectilinearGrid, got {type(grid).__name__}")
+        nx, nz = grid.shape
+        self.grid = grid
+        self.ux_face = _face_array("ux_face", ux_face, (nx + 1, nz), grid.open_x_faces)
+        self.uz_face = _face_array("uz_face", uz_face, (nx, nz + 1), grid.open_z_faces)
+        stress = {name: _cell_array(name, value, grid) for name, value in (("Kxx", Kxx), ("Kxz", Kxz), ("Kzz", Kzz))}
+        _require_admissible_stress(grid, **stress)
+        self.Kxx, self.Kxz, self.Kzz = stress["Kxx"], stress["Kxz"], stress["Kzz"]
+        self.metadata: dict[str, Any] = dict(metadata or {})
+        self.projection = projection
+        self._require_divergence_free()
+
+    # ------------------------------------------------------------------ constructors
+    @classmethod
+    def from_arrays(
+        cls,
+        x_edges: ArrayLike,
+        z_edges: ArrayLike,
+        ux: ArrayLike,
+        uz: ArrayLike,
+        Kxx: ArrayLike,
+        Kxz: ArrayLike,
+        Kzz: ArrayLike,
+        mask: ArrayLike | None = None,
+        *,
+        metadata: Mapping[str, Any] | None = None,
+    ) -> KinematicField:
+        """Field from cell-centred arrays, with the velocity projected to be divergence-free.
+
+        Parameters
+        ----------
+        x_edges : array_like, shape (nx + 1,)
+            Cell edges along the belt, m.
+        z_edges : array_like, shape (nz + 1,)
+            Cell edges normal to the belt, m.
+        ux, uz : array_like, shape (nx, nz)
+            Cell-centred mean velocity, m/s.
+        Kxx, Kxz, Kzz : array_like, shape (nx, nz)
+            Cell-centred kinetic stress, m²/s² (compression-positive).
+        mask : array_like of bool, shape (nx, nz), optional
+            Active cells (the bed). NaN is allowed in inactive cells only.
+        metadata : mapping, optional
+            Provenance carried into outputs.
+
+        Returns
+        -------
+        KinematicField
+            Its :attr:`projection` reports the divergence that was removed.
+        """
+        grid = RectilinearGrid(x_edges, z_edges, None if mask is None else np.asarray(mask))
+        ux_c = _cell_array("ux", ux, grid)
+        uz_c = _cell_array("uz", uz, grid)
+        ux_face, uz_face, report = project_divergence_free(
+            grid, face_interpolate(ux_c, grid, 0), face_interpolate(uz_c, grid, 1)
+        )
+        return cls(grid, ux_face, uz_face, Kxx, Kxz, Kzz, metadata=metadata, projection=report)
+
+    @classmethod
+    def from_stream_function(
+        cls,
+        grid: RectilinearGrid,
+        stream_function: ArrayLike,
+        Kxx: ArrayLike,
+        Kxz: ArrayLike,
+        Kzz: ArrayLike,
+        *,
+        metadata: Mapping[str, Any] | None = None,
+    ) -> KinematicField:
+        """Field whose face velocities derive from a stream function at cell corners.
+
+        ``ū_x = ∂ψ/∂z`` and ``ū_z = −∂ψ/∂x`` as face-flux differences, so the velocity
+        is divergence-free to round-off. ψ must be constant along walls and mask edges.
+
+        Parameters
+        ----------
+        grid : RectilinearGrid
+        stream_function : array_like, shape (nx + 1, nz + 1)
+            ψ at the cell corners, m²/s.
+        Kxx, Kxz, Kzz : array_like, shape (nx, nz)
+            Kinetic stress, m²/s².
+        """
+        nx, nz = grid.shape
+        psi = np.asarray(stream_function, dtype=float)
+        require_shape("stream_function", psi, (nx + 1, nz + 1))
+        require_finite("stream_function", psi)
+        ux_face = np.diff(psi, axis=1) / grid.dz[None, :]
+        uz_face = -np.diff(psi, axis=0) / grid.dx[:, None]
+        # ψ recovered from stored fluxes is constant along walls only to round-off
+        speed = max(float(np.abs(ux_face).max()), float(np.abs(uz_face).max()))
+        ux_face = _zero_round_off(ux_face, grid.open_x_faces, speed)
+        uz_face = _zero_round_off(uz_face, grid.open_z_faces, speed)
+        return cls(grid, ux_face, uz_face, Kxx, Kxz, Kzz, metadata=metadata)
+
+    # ------------------------------------------------------------------ derived fields
+    @property
+    def shape(self) -> tuple[int, int]:
+        """Number of cells ``(nx, nz)``."""
+        return self.grid.shape
+
+    @property
+    def x(self) -> np.ndarray:
+        """Cell centres along the belt, m, shape (nx,)."""
+        return self.grid.x
+
+    @property
+    def z(self) -> np.ndarray:
+        """Cell centres normal to the belt, m, shape (nz,)."""
+        return self.grid.z
+
+    @property
+    def mask(self) -> np.ndarray:
+        """Active cells, bool, shape (nx, nz)."""
+        return self.grid.mask
+
+    @cached_property
+    def kinetic_pressure(self) -> np.ndarray:
+        """Kinetic pressure ``p_k = tr K / 2``, m²/s², shape (nx, nz)."""
+        return 0.5 * (self.Kxx + self.Kzz)
+
+    @cached_property
+    def cell_velocity(self) -> tuple[np.ndarray, np.ndarray]:
+        """Cell-centred mean velocity ``(ū_x, ū_z)``, m/s, each (nx, nz): means of opposite faces."""
+        ux = 0.5 * (self.ux_face[1:] + self.ux_face[:-1])
+        uz = 0.5 * (self.uz_face[:, 1:] + self.uz_face[:, :-1])
+        return np.where(self.mask, ux, 0.0), np.where(self.mask, uz, 0.0)
+
+    @cached_property
+    def kinetic_stress_divergence(self) -> tuple[np.ndarray, np.ndarray]:
+        """``∇·K`` normal to each face, m/s², on x-faces (nx + 1, nz) and z-faces (nx, nz + 1).
+
+        ``(∇·K)_x = ∂_x K_xx + ∂_z K_xz`` on x-faces and ``(∇·K)_z = ∂_x K_xz + ∂_z K_zz``
+        on z-faces: normal derivatives across the face plus face-interpolated
+        cell derivatives of the shear component. Zero on closed faces.
+        """
+        g = self.grid
+        div_x = face_normal_derivative(self.Kxx, g, 0) + face_interpolate(cell_derivative(self.Kxz, g, 1), g, 0)
+        div_z = face_normal_derivative(self.Kzz, g, 1) + face_interpolate(cell_derivative(self.Kxz, g, 0), g, 1)
+        return div_x, div_z
+
+    def stream_function(self) -> np.ndarray:
+        """Discrete stream function at cell corners, m²/s, shape (nx + 1, nz + 1).
+
+        Integrates the x-face fluxes up each column of corners from ψ = 0 at the
+        belt; the z-face fluxes agree because the velocity is divergence-free.
+        """
+        qx, _ = face_fluxes(self.grid, self.ux_face, self.uz_face)
+        nx, nz = self.shape
+        psi = np.zeros((nx + 1, nz + 1))
+        psi[:, 1:] = np.cumsum(qx, axis=1)
+        return psi
+
+    def velocity_divergence(self) -> np.ndarray:
+        """Discrete divergence of the face velocities, 1/s, shape (nx, nz)."""
+        return np.where(self.mask, velocity_divergence(self.grid, self.ux_face, self.uz_face), 0.0)
+
+    def __repr__(self) -> str:
+        source = self.metadata.get("source", "arrays")
+        return f"KinematicField(shape={self.shape}, active={int(self.mask.sum())}, source={source!r})"
+
+    def _require_divergence_free(self) -> None:
+        speed = max(float(np.max(np.abs(self.ux_face))), float(np.max(np.abs(self.uz_face))))
+        if speed == 0.0:
+            return
+        size = float(min(self.grid.dx.min(), self.grid.dz.min()))
+        worst = float(np.max(np.abs(self.velocity_divergence()))) * size / speed
+        if worst > DIVERGENCE_TOLERANCE:
+            raise ValueError(
+                f"face velocities are not discretely divergence-free (|div u|·h/|u| = {worst:.2e} > "
+                f"{DIVERGENCE_TOLERANCE:.0e}); build the field with KinematicField.from_arrays, which projects them"
+            )
+
+
+def _zero_round_off(face_velocity: np.ndarray, open_faces: np.ndarray, speed: float) -> np.ndarray:
+    """Set closed-face velocities that are round-off (≤ 1e-12 of the peak speed) to zero."""
+    tiny = ~open_faces & (np.abs(face_velocity) <= 1e-12 * speed)
+    return np.where(tiny, 0.0, face_velocity)
+
+
+def _face_array(name: str, values: ArrayLike, shape: tuple[int, int], open_faces: np.ndarray) -> np.ndarray:
+    array = np.array(values, dtype=float)
+    require_shape(name, array, shape)
+    require_finite(name, array)
+    leak = np.abs(np.where(open_faces, 0.0, array))
+    if leak.max() > 0:
+        index = tuple(int(i) for i in np.unravel_index(np.argmax(leak), shape))
+        raise ValueError(
+            f"{name} is not zero on closed faces (walls or mask edges): |u| = {leak.max():.3g} m/s at face "
+            f"{index}; the domain must be closed"
+        )
+    array.setflags(write=False)
+    return array
+
+
+def _cell_array(name: str, values: ArrayLike, grid: RectilinearGrid) -> np.ndarray:
+    array = np.array(values, dtype=float)
+    require_shape(name, array, grid.shape)
+    require_finite(f"{name} (in active cells)", np.where(grid.mask, array, 0.0))
+    array = np.where(grid.mask, array, 0.0)
+    array.setflags(write=False)
+    return array
+
+
+def _require_admissible_stress(grid: RectilinearGrid, Kxx: np.ndarray, Kxz: np.ndarray, Kzz: np.ndarray) -> None:
+    """Kinetic stress is a covariance: positive semi-definite, so p_k = tr K / 2 ≥ 0."""
+    pressure = 0.5 * (Kxx + Kzz)
+    if np.any(pressure < 0):
+        index = tuple(int(i) for i in np.argwhere(pressure < 0)[0])
+        raise ValueError(
+            f"negative kinetic pressure tr(K)/2 = {pressure[index]:.3g} m²/s² at cell {index}; "
+            "K = <u'⊗u'> is compression-positive (check the sign convention)"
+        )
+    for name, component in (("Kxx", Kxx), ("Kzz", Kzz)):
+        if np.any(component < 0):
+            index = tuple(int(i) for i in np.argwhere(component < 0)[0])
+            raise ValueError(f"negative kinetic stress {name} = {component[index]:.3g} m²/s² at cell {index}")
+    excess = Kxz**2 - Kxx * Kzz
+    tolerance = 1e-10 * np.maximum(Kxx * Kzz, np.finfo(float).tiny)
+    if np.any(excess > tolerance):
+        index = tuple(int(i) for i in np.argwhere(excess > tolerance)[0])
+        raise ValueError(f"kinetic stress is not positive semi-definite (Kxz² > Kxx·Kzz) at cell {index}")

@@ -1,0 +1,146 @@
+"""Face transfer rates of the intruder equation and its sparse generator."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+import scipy.sparse as sp
+
+from popbal.closures import SegregationParameters, diffusivity, segregation_velocity
+from popbal.fields.differences import face_interpolate
+from popbal.fields.kinematic import KinematicField
+from popbal.operator.scharfetter_gummel import face_coefficients
+
+
+@dataclass(frozen=True, eq=False)
+class TransferRates:
+    """Probability exchange between neighbouring cells, one entry per open face.
+
+    With ``m_i = P_i V_i`` the probability in cell i, the face carries
+    ``forward · m_lower − backward · m_upper`` per second from lower to upper.
+
+    Attributes
+    ----------
+    lower, upper : ndarray of int
+        Flat (C-order) indices of the two cells, into the (nx, nz) grid.
+    forward, backward : ndarray
+        Rates lower → upper and upper → lower, 1/s, non-negative.
+    n_cells : int
+        nx · nz.
+    """
+
+    lower: np.ndarray
+    upper: np.ndarray
+    forward: np.ndarray
+    backward: np.ndarray
+    n_cells: int
+
+    def generator(self, active: np.ndarray) -> sp.csc_matrix:
+        """Sparse generator ``Q`` on the active cells, ``dm/dt = Q m``; columns sum to zero.
+
+        Parameters
+        ----------
+        active : ndarray of int
+            Flat indices of the active cells; row/column k of Q is cell ``active[k]``.
+        """
+        position = np.full(self.n_cells, -1)
+        position[active] = np.arange(active.size)
+        lo, up = position[self.lower], position[self.upper]
+        rows = np.concatenate((up, lo, lo, up))
+        cols = np.concatenate((lo, lo, up, up))
+        values = np.concatenate((self.forward, -self.forward, self.backward, -self.backward))
+        return sp.csc_matrix((values, (rows, cols)), shape=(active.size, active.size))
+
+    def apply(self, mass: np.ndarray) -> np.ndarray:
+        """``Q m`` on the full flat grid (numpy reference of the compiled kernel), 1/s."""
+        flow = self.forward * mass[self.lower] - self.backward * mass[self.upper]
+        rate = np.zeros(self.n_cells)
+        np.subtract.at(rate, self.lower, flow)
+        np.add.at(rate, self.upper, flow)
+        return rate
+
+
+class IntruderTransport:
+    r"""Finite-volume discretisation of the intruder equation on one kinematic field.
+
+    .. math::
+        \partial_t P + \nabla\cdot(P\,(\bar u + \hat u)) = \nabla\cdot(D \nabla P)
+        \quad\text{(fick)}, \qquad \nabla\cdot\nabla\cdot(D P) \quad\text{(ito)}
+
+    Quantities that do not depend on the intruder size (face geometry, ``∇·K``,
+    the bulk face velocity) are computed once per field.
+
+    Parameters
+    ----------
+    field : KinematicField
+    """
+
+    def __init__(self, field: KinematicField) -> None:
+        self.field = field
+        self.grid = field.grid
+
+    @cached_property
+    def _face_data(self) -> dict[str, np.ndarray]:
+        faces = self.grid.faces
+        divergence = faces.gather(*self.field.kinetic_stress_divergence)
+        bulk = faces.gather(self.field.ux_face, self.field.uz_face)
+        pressure = self.field.kinetic_pressure
+        face_pressure = faces.gather(face_interpolate(pressure, self.grid, 0), face_interpolate(pressure, self.grid, 1))
+        flat_pressure = pressure.ravel()
+        area = self.grid.cell_area.ravel()
+        return {
+            "divergence": divergence,
+            "bulk": bulk,
+            "face_pressure": face_pressure,
+            "lower_pressure": flat_pressure[faces.lower],
+            "upper_pressure": flat_pressure[faces.upper],
+            "lower_area": area[faces.lower],
+            "upper_area": area[faces.upper],
+        }
+
+    @cached_property
+    def active(self) -> np.ndarray:
+        """Flat indices of the active cells (the unknowns)."""
+        return np.flatnonzero(self.grid.mask.ravel())
+
+    def face_drift(self, size_ratio: float, params: SegregationParameters) -> np.ndarray:
+        """Intruder drift ``ū + û`` normal to each open face, m/s."""
+        fraction = params.intruder_fraction(size_ratio)
+        data = self._face_data
+        return data["bulk"] + segregation_velocity(data["divergence"], fraction, params.c)
+
+    def rates(self, size_ratio: float, params: SegregationParameters) -> TransferRates:
+        """Transfer rates for an intruder of size ``size_ratio · s̄``."""
+        fraction = params.intruder_fraction(size_ratio)
+        data = self._face_data
+        faces = self.grid.faces
+        a, b = face_coefficients(
+            self.face_drift(size_ratio, params),
+            diffusivity(data["face_pressure"], fraction, params.tau),
+            diffusivity(data["lower_pressure"], fraction, params.tau),
+            diffusivity(data["upper_pressure"], fraction, params.tau),
+            faces.spacing,
+            params.closure,
+        )
+        return TransferRates(
+            lower=faces.lower,
+            upper=faces.upper,
+            forward=faces.length * a / data["lower_area"],
+            backward=faces.length * b / data["upper_area"],
+            n_cells=self.grid.mask.size,
+        )
+
+    def generator(self, size_ratio: float, params: SegregationParameters) -> sp.csc_matrix:
+        """Sparse generator on the active cells (see :meth:`TransferRates.generator`)."""
+        return self.rates(size_ratio, params).generator(self.active)
+
+    def cell_drift(self, size_ratio: float, params: SegregationParameters) -> tuple[np.ndarray, np.ndarray]:
+        """Cell-centred intruder velocity ``ū + û`` (means of opposite faces), m/s, each (nx, nz)."""
+        vx, vz = self.grid.faces.scatter(self.face_drift(size_ratio, params), self.grid.shape)
+        mask = self.grid.mask
+        return (
+            np.where(mask, 0.5 * (vx[1:] + vx[:-1]), 0.0),
+            np.where(mask, 0.5 * (vz[:, 1:] + vz[:, :-1]), 0.0),
+        )

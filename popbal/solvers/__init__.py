@@ -1,0 +1,15 @@
+"""Solvers: direct steady state, implicit transient, and the py-pde equation."""
+
+from popbal.solvers.pypde import IntruderPDE
+from popbal.solvers.results import IntruderDensity
+from popbal.solvers.steady import stationary_distribution, steady_intruder
+from popbal.solvers.transient import IntruderEvolution, evolve_intruder
+
+__all__ = [
+    "IntruderDensity",
+    "IntruderEvolution",
+    "IntruderPDE",
+    "evolve_intruder",
+    "stationary_distribution",
+    "steady_intruder",
+]

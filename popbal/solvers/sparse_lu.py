@@ -1,0 +1,52 @@
+"""Sparse LU of M-matrices with a fill-reducing ordering computed once per sparsity pattern."""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.linalg import splu
+
+#: SuperLU options for structurally symmetric M-matrices: minimum degree on A + Aᵀ and no
+#: pivoting. Gaussian elimination of a column diagonally dominant M-matrix needs none, and
+#: without it every factor keeps its sign pattern, so solves with a non-negative right-hand
+#: side return non-negative values even in floating point.
+_SUPERLU_OPTIONS = dict(diag_pivot_thresh=0.0, options=dict(SymmetricMode=True))
+
+
+class OrderedLU:
+    """Factorises matrices that share one sparsity pattern, reusing the first ordering.
+
+    The first call to :meth:`factorize` lets SuperLU choose a minimum-degree
+    ordering; later matrices are permuted symmetrically by that ordering and
+    factorised in natural order, which skips the ordering step.
+    """
+
+    def __init__(self) -> None:
+        self._permutation: np.ndarray | None = None
+        self._pattern: tuple[int, int] | None = None
+
+    def factorize(self, matrix: sp.spmatrix) -> _PermutedLU:
+        """Factorise ``matrix`` (CSC) and return an object with ``solve(rhs)``."""
+        matrix = sp.csc_matrix(matrix)
+        pattern = (matrix.shape[0], matrix.nnz)
+        if self._permutation is None or pattern != self._pattern:
+            lu = splu(matrix, permc_spec="MMD_AT_PLUS_A", **_SUPERLU_OPTIONS)
+            # SuperLU factorises A[:, argsort(perm_c)] (scipy: Pr A Pc = L U)
+            self._permutation, self._pattern = np.argsort(lu.perm_c), pattern
+            return _PermutedLU(lu, None)
+        perm = self._permutation
+        permuted = matrix[perm][:, perm].tocsc()
+        return _PermutedLU(splu(permuted, permc_spec="NATURAL", **_SUPERLU_OPTIONS), perm)
+
+
+class _PermutedLU:
+    def __init__(self, lu, permutation: np.ndarray | None) -> None:
+        self._lu = lu
+        self._permutation = permutation
+
+    def solve(self, rhs: np.ndarray) -> np.ndarray:
+        if self._permutation is None:
+            return self._lu.solve(rhs)
+        out = np.empty_like(rhs)
+        out[self._permutation] = self._lu.solve(rhs[self._permutation])
+        return out

@@ -1,0 +1,119 @@
+"""Direct sparse steady state of the intruder equation."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+
+import numpy as np
+import scipy.sparse as sp
+
+from popbal.closures import DEFAULT_CORRELATION_TIME, DEFAULT_DRAG_RATE, Closure, StressScaling
+from popbal.fields.kinematic import KinematicField
+from popbal.operator.transport import IntruderTransport
+from popbal.solvers.arguments import require_field, segregation_parameters, size_ratio_array
+from popbal.solvers.results import IntruderDensity
+from popbal.solvers.sparse_lu import OrderedLU
+
+
+def relative_residual(generator: sp.spmatrix, mass: np.ndarray) -> float:
+    """``Σ|Q m| / Σ(|Q| m)``: net probability imbalance over gross exchange (dimensionless)."""
+    gross = float(np.sum(abs(generator) @ mass))
+    return float(np.sum(np.abs(generator @ mass))) / gross if gross > 0 else 0.0
+
+
+def stationary_distribution(generator: sp.csc_matrix, lu: OrderedLU | None = None, pin: int = 0) -> np.ndarray:
+    """Probabilities ``m ≥ 0`` with ``Q m = 0`` and ``Σ m = 1``, by one sparse LU.
+
+    Row and column ``pin`` are removed and ``m_pin = 1`` is imposed; the reduced
+    matrix is a non-singular M-matrix for an irreducible generator, so the
+    solve needs no pivoting and returns non-negative values. The result is
+    then normalised.
+
+    Parameters
+    ----------
+    generator : csc_matrix, shape (n, n)
+        Columns sum to zero, off-diagonal entries ≥ 0.
+    lu : OrderedLU, optional
+        Factoriser reused across matrices with the same sparsity pattern.
+    pin : int
+        Cell whose equation is replaced by the normalisation.
+    """
+    n = generator.shape[0]
+    if n == 1:
+        return np.ones(1)
+    keep = np.concatenate((np.arange(pin), np.arange(pin + 1, n)))
+    reduced = generator[keep][:, keep]
+    rhs = -generator[keep, pin].toarray().ravel()
+    solution = (lu or OrderedLU()).factorize(reduced).solve(rhs)
+    mass = np.empty(n)
+    mass[keep] = solution
+    mass[pin] = 1.0
+    if not np.all(np.isfinite(mass)):
+        raise FloatingPointError(
+            "the steady solve overflowed: the density spans more than the float64 range "
+            "(lower c or raise tau, or refine the grid)"
+        )
+    return mass / mass.sum()
+
+
+def steady_intruder(
+    field: KinematicField,
+    size_ratio: float | Sequence[float],
+    c: float = DEFAULT_DRAG_RATE,
+    tau: float = DEFAULT_CORRELATION_TIME,
+    closure: Closure = "fick",
+    *,
+    scaling: StressScaling | None = None,
+) -> IntruderDensity:
+    """Steady position density of a single intruder, by a direct sparse solve.
+
+    Solves ``Q m = 0`` with ``Σ m = 1`` for the probabilities ``m = P V`` of the
+    finite-volume generator (Scharfetter–Gummel fluxes, zero-flux walls).
+
+    Parameters
+    ----------
+    field : KinematicField
+        Bulk kinematics (e.g. :func:`popbal.default_field`).
+    size_ratio : float or sequence of float
+        Intruder size s/s̄ (> 0). A sequence gives a (nx, nz, ns) density.
+    c : float
+        Drag rate, 1/s (the paper's 22 Hz).
+    tau : float
+        Correlation time of velocity fluctuations, s.
+    closure : {"fick", "ito"}
+        Diffusion closure (MODEL.md §3).
+    scaling : StressScaling, optional
+        Kinetic-stress fraction f(s, s̄_H); the paper's s̄_H/s by default.
+
+    Returns
+    -------
+    IntruderDensity
+        ``.density`` in 1/m² with ``∫ density dA = 1``; ``.residual`` per size.
+
+    Examples
+    --------
+    >>> import popbal
+    >>> result = popbal.steady_intruder(popbal.perpetual_avalanche((62, 12)), 3.4)
+    >>> round(float(result.total_probability()[0]), 12)
+    1.0
+    """
+    field = require_field(field)
+    ratios, scalar = size_ratio_array(size_ratio)
+    params = segregation_parameters(c, tau, closure, scaling)
+    transport = IntruderTransport(field)
+    area = field.grid.cell_area.ravel()[transport.active]
+    lu = OrderedLU()
+    density = np.zeros(field.shape + (ratios.size,))
+    residual = np.zeros(ratios.size)
+    elapsed = np.zeros(ratios.size)
+    for k, ratio in enumerate(ratios):
+        start = time.perf_counter()
+        generator = transport.generator(ratio, params)
+        mass = stationary_distribution(generator, lu)
+        elapsed[k] = time.perf_counter() - start
+        residual[k] = relative_residual(generator, mass)
+        layer = np.zeros(field.grid.mask.size)
+        layer[transport.active] = mass / area
+        density[..., k] = layer.reshape(field.shape)
+    return IntruderDensity(field, ratios, params, density, residual, elapsed, {"method": "direct sparse LU"}, scalar)
