@@ -79,9 +79,14 @@ def face_coefficients(
     diffusive = face_diffusivity > 0
     peclet = np.divide(velocity * spacing, face_diffusivity, out=np.zeros_like(velocity), where=diffusive)
     if closure == "fick":
-        scale_lower = scale_upper = face_diffusivity / spacing
+        # evaluate the smaller coefficient and get the other from a − b = v, so that a
+        # uniform density carries exactly the flux v P (the well-mixed condition)
+        small = face_diffusivity / spacing * bernoulli(np.abs(peclet))
+        a = np.where(velocity > 0, small + velocity, small)
+        b = np.where(velocity > 0, small, small - velocity)
     else:
-        scale_lower, scale_upper = lower_diffusivity / spacing, upper_diffusivity / spacing
-    a = np.where(diffusive, scale_lower * bernoulli(-peclet), np.maximum(velocity, 0.0))
-    b = np.where(diffusive, scale_upper * bernoulli(peclet), np.maximum(-velocity, 0.0))
+        a = lower_diffusivity / spacing * bernoulli(-peclet)
+        b = upper_diffusivity / spacing * bernoulli(peclet)
+    a = np.where(diffusive, a, np.maximum(velocity, 0.0))
+    b = np.where(diffusive, b, np.maximum(-velocity, 0.0))
     return a, b

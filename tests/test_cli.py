@@ -1,0 +1,67 @@
+"""The command line: outputs of ``popbal steady`` and ``popbal evolve``, and input errors."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from popbal.cli import main
+from popbal.io import read_grid_vtu
+
+
+def test_steady_writes_figure_vtk_and_summary(tmp_path, capsys) -> None:
+    out = tmp_path / "run"
+    assert main(["steady", "--grid", "62x12", "--ratio", "3.4,1.2", "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert [entry["size_ratio"] for entry in summary["sizes"]] == [3.4, 1.2]
+    for entry in summary["sizes"]:
+        assert {"peak_x", "peak_z", "mass_within_3cm", "min_density", "residual", "solve_time_s"} <= set(entry)
+        assert entry["residual"] < 1e-14 and entry["min_density"] >= 0
+        x_edges, z_edges, cells, _ = read_grid_vtu(out / entry["vtk"])
+        area = np.outer(np.diff(x_edges), np.diff(z_edges))
+        assert np.sum(cells["density"] * area) == pytest.approx(1.0, abs=1e-12)
+    assert (out / summary["figure"]).stat().st_size > 10_000
+    assert summary["configuration"]["c"] == 22.0 and summary["field"]["source"] == "perpetual_avalanche"
+    assert "numpy" in summary["versions"]
+    assert "peak at" in capsys.readouterr().out
+
+
+def test_evolve_runs_from_uniform_start(tmp_path) -> None:
+    out = tmp_path / "evolve"
+    assert main(["evolve", "--grid", "31x6", "--t-end", "1", "--ratio", "2.1", "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["sizes"][0]["mass_error"] < 1e-12
+    assert summary["configuration"]["t_end"] == 1.0
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["steady", "--grid", "31x6", "--c", "-1"], "c (drag rate) must be a finite number > 0"),
+        (["steady", "--grid", "31x6", "--tau", "0"], "tau (correlation time) must be a finite number > 0"),
+        (["evolve", "--grid", "31x6", "--t-end", "-5"], "t_end must be a finite number > 0"),
+    ],
+)
+def test_bad_values_exit_with_a_named_error(argv, message, capsys, tmp_path) -> None:
+    with pytest.raises(SystemExit) as exit_info:
+        main(argv + ["--out", str(tmp_path)])
+    assert exit_info.value.code == 2
+    assert message in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["steady", "--closure", "stratonovich"], "invalid choice: 'stratonovich'"),
+        (["steady", "--ratio", "2,-1"], "size ratios must be > 0"),
+        (["steady", "--grid", "62by12"], "grid must look like NXxNZ"),
+        (["steady", "--colour", "red"], "unrecognized arguments: --colour"),
+    ],
+)
+def test_bad_options_are_rejected_by_the_parser(argv, message, capsys) -> None:
+    with pytest.raises(SystemExit) as exit_info:
+        main(argv)
+    assert exit_info.value.code == 2
+    assert message in capsys.readouterr().err

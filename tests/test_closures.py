@@ -1,0 +1,59 @@
+"""Closures: the stress scaling, segregation velocity sign, and parameter validation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from popbal import (
+    HarmonicScaling,
+    PowerLawScaling,
+    SegregationParameters,
+    diffusivity,
+    perpetual_avalanche,
+    segregation_velocity,
+    steady_intruder,
+)
+
+
+def test_harmonic_scaling_and_velocity_sign() -> None:
+    assert HarmonicScaling()(2.0, 1.0) == 0.5
+    # large grains (f < 1) move down the kinetic-pressure gradient, small ones up it
+    gradient = np.array([1.0])
+    assert segregation_velocity(gradient, 0.5, 22.0)[0] < 0 < segregation_velocity(gradient, 2.0, 22.0)[0]
+    assert segregation_velocity(gradient, 1.0, 22.0)[0] == 0.0
+    assert diffusivity(np.array([2e-3]), 0.5, 1e-3)[0] == pytest.approx(1e-6)
+
+
+def test_pluggable_scaling_changes_the_result() -> None:
+    field = perpetual_avalanche((31, 6))
+    paper = steady_intruder(field, 3.4).density
+    flat = steady_intruder(field, 3.4, scaling=PowerLawScaling(0.0)).density  # f = 1: no segregation
+    uniform = 1.0 / field.grid.integrate(np.ones(field.shape))
+    assert np.abs(flat / uniform - 1).max() < 1e-12
+    assert np.abs(paper / uniform - 1).max() > 1.0
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"c": 0.0}, "c (drag rate) must be a finite number > 0"),
+        ({"c": np.nan}, "c (drag rate) must be a finite number > 0"),
+        ({"tau": -1e-3}, "tau (correlation time) must be a finite number > 0"),
+        ({"closure": "fickian"}, "unknown closure 'fickian'; choose one of 'fick', 'ito'"),
+    ],
+)
+def test_bad_parameters_are_named(kwargs, message) -> None:
+    with pytest.raises(ValueError, match=message.replace("(", r"\(").replace(")", r"\)")):
+        SegregationParameters(**kwargs)
+
+
+@pytest.mark.parametrize("ratio", [0.0, -2.0, np.inf, "big"])
+def test_bad_size_ratio_is_named(ratio) -> None:
+    with pytest.raises(ValueError, match="size_ratio must be"):
+        steady_intruder(perpetual_avalanche((8, 4)), ratio)
+
+
+def test_steady_intruder_rejects_non_fields() -> None:
+    with pytest.raises(TypeError, match="field must be a popbal.KinematicField"):
+        steady_intruder(np.zeros((4, 4)), 2.0)

@@ -1,0 +1,64 @@
+"""Scharfetter–Gummel fluxes and the generator: conservation, M-matrix signs, both execution paths."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from popbal import IntruderTransport, SegregationParameters, perpetual_avalanche
+from popbal.operator import bernoulli, face_coefficients
+from popbal.operator.kernels import density_rate
+
+
+def test_bernoulli_is_accurate_and_never_overflows() -> None:
+    x = np.array([-700.0, -30.0, -1.0, -1e-7, 0.0, 1e-7, 1.0, 30.0, 700.0, 1e5])
+    with np.errstate(over="ignore"):
+        reference = np.where(x == 0, 1.0, x / np.expm1(np.where(x == 0, 1.0, x)))
+    finite = np.abs(x) <= 30
+    np.testing.assert_allclose(bernoulli(x)[finite], reference[finite], rtol=1e-14)
+    assert np.all(np.isfinite(bernoulli(x))) and np.all(bernoulli(x) >= 0)
+    # B(−x) − B(x) = x: the flux of a uniform density is pure advection
+    np.testing.assert_allclose(bernoulli(-x) - bernoulli(x), x, rtol=1e-14, atol=1e-15)  # cancellation near 0
+
+
+def test_fick_coefficients_carry_a_uniform_density_exactly(rng: np.random.Generator) -> None:
+    v = rng.normal(size=1000) * np.logspace(-12, 2, 1000)
+    d = rng.random(1000) * 1e-3
+    a, b = face_coefficients(v, d, d, d, np.full(1000, 0.01))
+    # a − b equals v up to the rounding of a = b + v (one unit in the last place of a)
+    assert np.all(np.abs((a - b) - v) <= np.spacing(np.maximum(a, b)))
+    assert a.min() >= 0 and b.min() >= 0
+
+
+def test_face_coefficients_fall_back_to_upwind_without_diffusion() -> None:
+    v = np.array([0.3, -0.2])
+    zero = np.zeros(2)
+    a, b = face_coefficients(v, zero, zero, zero, np.ones(2))
+    np.testing.assert_array_equal(a, [0.3, 0.0])
+    np.testing.assert_array_equal(b, [0.0, 0.2])
+    with pytest.raises(ValueError, match="unknown closure 'stratonovich'"):
+        face_coefficients(v, zero, zero, zero, np.ones(2), "stratonovich")
+
+
+@pytest.mark.parametrize("closure", ["fick", "ito"])
+@pytest.mark.parametrize("ratio", [4.9, 1.0, 0.3])
+def test_generator_columns_sum_to_zero_with_non_negative_rates(closure: str, ratio: float) -> None:
+    field = perpetual_avalanche((62, 12))
+    Q = IntruderTransport(field).generator(ratio, SegregationParameters(closure=closure))
+    scale = abs(Q).max()
+    assert np.max(np.abs(np.asarray(Q.sum(axis=0)))) < 1e-14 * scale
+    off_diagonal = Q - np.diag(Q.diagonal())
+    assert off_diagonal.min() >= 0.0
+    assert np.all(Q.diagonal() <= 0.0)
+
+
+@pytest.mark.parametrize("closure", ["fick", "ito"])
+def test_numba_kernel_matches_numpy_reference(closure: str, rng: np.random.Generator) -> None:
+    field = perpetual_avalanche((31, 8))
+    rates = IntruderTransport(field).rates(3.4, SegregationParameters(closure=closure))
+    area = field.grid.cell_area.ravel()
+    density = rng.random(area.size)
+    compiled = np.empty(area.size)
+    density_rate(density, rates.lower, rates.upper, rates.forward, rates.backward, area, compiled)
+    reference = rates.apply(density * area) / area
+    np.testing.assert_allclose(compiled, reference, rtol=1e-13, atol=1e-13 * np.abs(reference).max())

@@ -1,0 +1,79 @@
+"""Transient runs: implicit stepping reaches the steady state; the py-pde path agrees with it."""
+
+from __future__ import annotations
+
+import numpy as np
+import pde
+import pytest
+
+from popbal import IntruderPDE, evolve_intruder, perpetual_avalanche, steady_intruder
+from popbal.statistics import l1_distance
+
+
+@pytest.fixture(scope="module")
+def small_field():
+    return perpetual_avalanche((62, 12))
+
+
+def test_implicit_run_from_uniform_start_reaches_steady_state(small_field) -> None:
+    steady = steady_intruder(small_field, 3.4).density
+    run = evolve_intruder(small_field, 3.4, t_end=600.0, dt=1.0, n_snapshots=7)
+    distances = np.array([l1_distance(small_field.grid, d, steady) for d in run.densities])
+    assert distances[0] > 0.5  # the uniform start is far from the attractor
+    assert np.all(np.diff(distances[distances > 1e-12]) < 0)
+    assert distances[-1] < 1e-10
+    assert run.mass_error < 1e-12
+    assert run.densities.min() >= 0.0
+    np.testing.assert_allclose(run.times, np.arange(0, 601, 100))
+
+
+def test_explicit_initial_density_is_normalised(small_field, rng: np.random.Generator) -> None:
+    initial = rng.random(small_field.shape)
+    run = evolve_intruder(small_field, 2.1, t_end=0.1, initial=initial, dt=0.1, n_snapshots=2)
+    np.testing.assert_allclose(run.densities[0], initial / small_field.grid.integrate(initial))
+    with pytest.raises(ValueError, match="initial density must be non-negative"):
+        evolve_intruder(small_field, 2.1, t_end=0.1, initial=-initial)
+    with pytest.raises(ValueError, match="unknown initial condition 'gaussian'"):
+        evolve_intruder(small_field, 2.1, t_end=0.1, initial="gaussian")
+    with pytest.raises(ValueError, match="t_end must be a finite number > 0"):
+        evolve_intruder(small_field, 2.1, t_end=0.0)
+
+
+def test_pypde_numba_rate_matches_numpy_reference(small_field) -> None:
+    eq = IntruderPDE(small_field, 3.4, closure="ito")
+    state = eq.initial_state()
+    state.data += np.linspace(0.0, 1.0, state.data.size).reshape(state.data.shape)
+    rhs = eq.make_pde_rhs(state, backend="numba")
+    eq.check_rhs_consistency(rhs, state, tol=1e-10)
+
+
+def test_pypde_path_agrees_with_implicit_path(small_field) -> None:
+    """Adaptive explicit Runge–Kutta in py-pde versus backward Euler at Δt and Δt/2.
+
+    Backward Euler is first order, so its error at Δt is about twice the difference
+    between the Δt and Δt/2 runs; the py-pde result must lie within that estimate.
+    """
+    t_end, dt = 10.0, 0.01
+    eq = IntruderPDE(small_field, 3.4)
+    storage = pde.MemoryStorage()
+    final = eq.solve(
+        eq.initial_state(), t_range=t_end, dt=0.2 * eq.max_stable_dt, solver="runge-kutta", adaptive=True, tolerance=1e-8, tracker=[storage.tracker(interrupts=5.0)], backend="numba",
+    )
+    coarse = evolve_intruder(small_field, 3.4, t_end, dt=dt, n_snapshots=2).density
+    fine = evolve_intruder(small_field, 3.4, t_end, dt=dt / 2, n_snapshots=2).density
+    grid = small_field.grid
+    error_estimate = 2.0 * l1_distance(grid, coarse, fine)
+    assert l1_distance(grid, fine, final.data) < error_estimate
+    assert error_estimate < 1e-2
+    assert final.integral == pytest.approx(1.0, abs=1e-10)
+    assert len(storage) == 3  # t = 0, 5, 10 stored by py-pde's tracker
+
+
+def test_pypde_path_needs_uniform_grid() -> None:
+    from popbal import KinematicField, RectilinearGrid
+
+    grid = RectilinearGrid(np.array([0.0, 0.01, 0.03]), np.array([0.0, 0.01, 0.02]))
+    p = np.full(grid.shape, 1e-3)
+    field = KinematicField.from_stream_function(grid, np.zeros((3, 3)), p, 0 * p, p)
+    with pytest.raises(ValueError, match="needs a uniform grid"):
+        IntruderPDE(field, 2.0)
