@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -128,3 +130,11 @@ def test_bad_grid_and_parameters_are_rejected() -> None:
         perpetual_avalanche((10, 0))
     with pytest.raises(ValueError, match="mask has no active cell"):
         RectilinearGrid.uniform((3, 3), 1.0, 1.0, np.zeros((3, 3), dtype=bool))
+
+
+def test_installed_package_ships_the_default_field() -> None:
+    import popbal
+
+    package = Path(popbal.__file__).parent
+    if "site-packages" in package.parts:
+        assert default_field_path().parent == package / "_grids"
