@@ -24,6 +24,8 @@ class OrderedLU:
     def __init__(self) -> None:
         self._permutation: np.ndarray | None = None
         self._pattern: tuple[int, int] | None = None
+        #: Non-zeros of L + U of the latest factorisation (memory ≈ 12 bytes each).
+        self.last_fill = 0
 
     def factorize(self, matrix: sp.spmatrix) -> _PermutedLU:
         """Factorise ``matrix`` (CSC) and return an object with ``solve(rhs)``."""
@@ -33,10 +35,14 @@ class OrderedLU:
             lu = splu(matrix, permc_spec="MMD_AT_PLUS_A", **_SUPERLU_OPTIONS)
             # SuperLU factorises A[:, argsort(perm_c)] (scipy: Pr A Pc = L U)
             self._permutation, self._pattern = np.argsort(lu.perm_c), pattern
-            return _PermutedLU(lu, None)
-        perm = self._permutation
-        permuted = matrix[perm][:, perm].tocsc()
-        return _PermutedLU(splu(permuted, permc_spec="NATURAL", **_SUPERLU_OPTIONS), perm)
+            factors = _PermutedLU(lu, None)
+        else:
+            perm = self._permutation
+            permuted = matrix[perm][:, perm].tocsc()
+            lu = splu(permuted, permc_spec="NATURAL", **_SUPERLU_OPTIONS)
+            factors = _PermutedLU(lu, perm)
+        self.last_fill = int(lu.L.nnz + lu.U.nnz)
+        return factors
 
 
 class _PermutedLU:

@@ -12,8 +12,8 @@ from popbal.closures import DEFAULT_CORRELATION_TIME, DEFAULT_DRAG_RATE, Closure
 from popbal.fields.kinematic import KinematicField
 from popbal.operator.transport import IntruderTransport
 from popbal.solvers.arguments import require_field, segregation_parameters, size_ratio_array
+from popbal.solvers.backends import Factorizer, Solver, make_factorizer
 from popbal.solvers.results import IntruderDensity
-from popbal.solvers.sparse_lu import OrderedLU
 
 
 def relative_residual(generator: sp.spmatrix, mass: np.ndarray) -> float:
@@ -22,7 +22,7 @@ def relative_residual(generator: sp.spmatrix, mass: np.ndarray) -> float:
     return float(np.sum(np.abs(generator @ mass))) / gross if gross > 0 else 0.0
 
 
-def stationary_distribution(generator: sp.csc_matrix, lu: OrderedLU | None = None, pin: int = 0) -> np.ndarray:
+def stationary_distribution(generator: sp.csc_matrix, lu: Factorizer | None = None, pin: int = 0) -> np.ndarray:
     """Probabilities ``m ≥ 0`` with ``Q m = 0`` and ``Σ m = 1``, by one sparse LU.
 
     Row and column ``pin`` are removed and ``m_pin = 1`` is imposed; the reduced
@@ -34,8 +34,8 @@ def stationary_distribution(generator: sp.csc_matrix, lu: OrderedLU | None = Non
     ----------
     generator : csc_matrix, shape (n, n)
         Columns sum to zero, off-diagonal entries ≥ 0.
-    lu : OrderedLU, optional
-        Factoriser reused across matrices with the same sparsity pattern.
+    lu : Factorizer, optional
+        Factoriser reused across matrices with the same sparsity pattern (SuperLU by default).
     pin : int
         Cell whose equation is replaced by the normalisation.
     """
@@ -45,7 +45,7 @@ def stationary_distribution(generator: sp.csc_matrix, lu: OrderedLU | None = Non
     keep = np.concatenate((np.arange(pin), np.arange(pin + 1, n)))
     reduced = generator[keep][:, keep]
     rhs = -generator[keep, pin].toarray().ravel()
-    solution = (lu or OrderedLU()).factorize(reduced).solve(rhs)
+    solution = (lu or make_factorizer()).factorize(reduced).solve(rhs)
     mass = np.empty(n)
     mass[keep] = solution
     mass[pin] = 1.0
@@ -65,6 +65,7 @@ def steady_intruder(
     closure: Closure = "fick",
     *,
     scaling: StressScaling | None = None,
+    solver: Solver = "superlu",
 ) -> IntruderDensity:
     """Steady position density of a single intruder, by a direct sparse solve.
 
@@ -85,6 +86,8 @@ def steady_intruder(
         Diffusion closure (MODEL.md §3).
     scaling : StressScaling, optional
         Kinetic-stress fraction f(s, s̄_H); the paper's s̄_H/s by default.
+    solver : {"superlu", "pardiso"}
+        Sparse direct backend; ``pardiso`` needs the optional pypardiso package.
 
     Returns
     -------
@@ -103,7 +106,7 @@ def steady_intruder(
     params = segregation_parameters(c, tau, closure, scaling)
     transport = IntruderTransport(field)
     area = field.grid.cell_area.ravel()[transport.active]
-    lu = OrderedLU()
+    lu = make_factorizer(solver)
     density = np.zeros(field.shape + (ratios.size,))
     residual = np.zeros(ratios.size)
     elapsed = np.zeros(ratios.size)
@@ -116,4 +119,4 @@ def steady_intruder(
         layer = np.zeros(field.grid.mask.size)
         layer[transport.active] = mass / area
         density[..., k] = layer.reshape(field.shape)
-    return IntruderDensity(field, ratios, params, density, residual, elapsed, {"method": "direct sparse LU"}, scalar)
+    return IntruderDensity(field, ratios, params, density, residual, elapsed, {"method": f"direct sparse LU ({solver})"}, scalar)
