@@ -25,6 +25,7 @@ from popbal.fields import (
 )
 from popbal.io import load_field, save_field
 from popbal.operator import IntruderTransport
+from popbal.piv import ImageTransform, PIVReport, field_from_piv
 from popbal.solvers import IntruderDensity, IntruderEvolution, IntruderPDE, evolve_intruder, steady_intruder
 
 try:
@@ -34,11 +35,13 @@ except PackageNotFoundError:  # running from a source tree that is not installed
 
 __all__ = [
     "HarmonicScaling",
+    "ImageTransform",
     "IntruderDensity",
     "IntruderEvolution",
     "IntruderPDE",
     "IntruderTransport",
     "KinematicField",
+    "PIVReport",
     "PerpetualAvalancheParameters",
     "PowerLawScaling",
     "ProjectionReport",
@@ -49,6 +52,7 @@ __all__ = [
     "default_field",
     "diffusivity",
     "evolve_intruder",
+    "field_from_piv",
     "load_field",
     "perpetual_avalanche",
     "save_field",

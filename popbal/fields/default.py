@@ -1,6 +1,6 @@
 """The embedded default field: the analytic perpetual avalanche stored under ``grids/``.
 
-Regenerate the stored file with ``python -m popbal.fields.default grids``.
+Regenerate the stored file with ``python -m popbal.fields grids``.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from popbal.fields.kinematic import KinematicField
 from popbal.fields.perpetual_avalanche import DEFAULT_SHAPE, perpetual_avalanche
 
 DEFAULT_FIELD_NAME = f"perpetual_avalanche_{DEFAULT_SHAPE[0]}x{DEFAULT_SHAPE[1]}.vtu"
-REGENERATE_COMMAND = "python -m popbal.fields.default grids"
+REGENERATE_COMMAND = "python -m popbal.fields grids"
 
 
 def default_field_path() -> Path:
@@ -50,7 +50,3 @@ def main(argv: list[str] | None = None) -> int:
     path = save_field(field, Path(args[0]) / DEFAULT_FIELD_NAME)
     print(f"wrote {path}")
     return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

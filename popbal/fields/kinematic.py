@@ -151,6 +151,28 @@ class KinematicField:
         uz_face = _zero_round_off(uz_face, grid.open_z_faces, speed)
         return cls(grid, ux_face, uz_face, Kxx, Kxz, Kzz, metadata=metadata)
 
+    @classmethod
+    def from_piv(cls, source, format: str = "pivlab", **options: Any):
+        """Reduce a PIV time series to a field; see :func:`popbal.piv.field_from_piv`.
+
+        Parameters
+        ----------
+        source : path-like or sequence of path-like
+            A directory, one file, or a list of files of instantaneous vector fields.
+        format : {"pivlab", "openpiv", "npz"}
+        **options
+            ``transform``, ``min_samples``, ``x_edges``, ``z_edges``, ``metadata``, ``progress``.
+
+        Returns
+        -------
+        field : KinematicField
+        report : popbal.piv.PIVReport
+            Per-cell sample counts, standard errors of ū and K, the mask and the projection.
+        """
+        from popbal.piv import field_from_piv
+
+        return field_from_piv(source, format, **options)
+
     # ------------------------------------------------------------------ derived fields
     @property
     def shape(self) -> tuple[int, int]:

@@ -1,4 +1,4 @@
-"""Kinematic fields stored on disk: a VTU file plus a JSON provenance record."""
+"""Kinematic fields stored on disk: a VTU file carrying its provenance, plus a JSON copy of it."""
 
 from __future__ import annotations
 
@@ -9,11 +9,11 @@ from pathlib import Path
 from popbal.fields.grid import RectilinearGrid
 from popbal.fields.kinematic import KinematicField
 from popbal.io.atomic import write_text_atomic
-from popbal.io.vtk import read_grid_vtu, write_grid_vtu
+from popbal.io.vtk import read_grid_vtu, read_vtu_metadata, write_grid_vtu
 
 
 def provenance_path(path: str | os.PathLike) -> Path:
-    """The JSON provenance record stored beside a field file (``name.vtu`` → ``name.json``)."""
+    """The human-readable copy of a field's provenance stored beside it (``name.vtu`` → ``name.json``)."""
     return Path(path).with_suffix(".json")
 
 
@@ -34,7 +34,9 @@ def save_field(field: KinematicField, path: str | os.PathLike) -> Path:
         "u_z": uz,
         "mask": field.mask.astype(float),
     }
-    path = write_grid_vtu(path, field.grid, cell_data, {"stream_function": field.stream_function()})
+    path = write_grid_vtu(
+        path, field.grid, cell_data, {"stream_function": field.stream_function()}, metadata=field.metadata
+    )
     write_text_atomic(provenance_path(path), json.dumps(field.metadata, indent=2, sort_keys=True) + "\n")
     return path
 
@@ -48,8 +50,8 @@ def load_field(path: str | os.PathLike) -> KinematicField:
     missing = sorted({"K_xx", "K_xz", "K_zz", "mask"} - set(cells)) + sorted({"stream_function"} - set(points))
     if missing:
         raise ValueError(f"{path} lacks the arrays {missing} of a popbal kinematic field")
-    record = provenance_path(path)
-    metadata = json.loads(record.read_text(encoding="utf-8")) if record.is_file() else {}
+    metadata = read_vtu_metadata(path)
+    metadata.pop("versions", None)  # the versions that wrote the file, not those of this run
     metadata["file"] = path.name
     grid = RectilinearGrid(x_edges, z_edges, cells["mask"] > 0.5)
     return KinematicField.from_stream_function(

@@ -61,6 +61,7 @@ def write_intruder_outputs(
             out / f"{stem}_{size_label(ratio)}.vtu",
             grid,
             {"density": density, "intruder_velocity_x": vx, "intruder_velocity_z": vz, "mask": grid.mask.astype(float)},
+            metadata={**metadata, "size_ratio": float(ratio)},
         )
         sizes.append({"size_ratio": float(ratio), **density_summary(grid, density), **extra, "vtk": vtu.name})
     figure = plot_density_panels(

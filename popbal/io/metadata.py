@@ -2,13 +2,21 @@
 
 from __future__ import annotations
 
+import json
+import os
 import platform
-from datetime import datetime, timezone
+from collections.abc import Mapping
+from datetime import UTC, datetime
 from importlib.metadata import PackageNotFoundError, version
 from typing import Any
 
+import numpy as np
+
 #: Distributions whose versions are recorded with every output.
-DEPENDENCIES = ("popbal", "numpy", "scipy", "numba", "py-pde", "meshio", "pyvista", "matplotlib")
+DEPENDENCIES = ("popbal", "numpy", "scipy", "numba", "py-pde", "meshio", "pyvista", "vtk", "h5py", "matplotlib")
+
+#: Name of the metadata record inside output files (VTK field data, HDF5 attribute, XDMF information).
+METADATA_NAME = "popbal_metadata"
 
 
 def package_versions() -> dict[str, str]:
@@ -29,5 +37,30 @@ def run_metadata(configuration: dict[str, Any], field_metadata: dict[str, Any]) 
         "configuration": configuration,
         "field": field_metadata,
         "versions": package_versions(),
-        "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "created": datetime.now(UTC).isoformat(timespec="seconds"),
     }
+
+
+def output_metadata(metadata: Mapping[str, Any] | None) -> dict[str, Any]:
+    """``metadata`` completed with the package versions, for a file that carries it."""
+    record = dict(metadata or {})
+    record.setdefault("versions", package_versions())
+    return record
+
+
+def _plain(value: Any) -> Any:
+    """JSON form of the numpy scalars and arrays, paths and sets found in metadata."""
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, os.PathLike):
+        return os.fspath(value)
+    if isinstance(value, (set, frozenset, tuple)):
+        return list(value)
+    raise TypeError(f"metadata value {value!r} of type {type(value).__name__} is not JSON-serialisable")
+
+
+def metadata_json(metadata: Mapping[str, Any] | None) -> str:
+    """ASCII JSON of :func:`output_metadata`."""
+    return json.dumps(output_metadata(metadata), default=_plain, ensure_ascii=True, sort_keys=True)

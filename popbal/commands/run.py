@@ -1,0 +1,195 @@
+"""``popbal run config.toml [--dry-run]``: a whole run described by a TOML run file."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from popbal.closures import PowerLawScaling, StressScaling
+from popbal.fields.kinematic import KinematicField
+from popbal.figure2 import write_figure2
+from popbal.io.atomic import write_text_atomic
+from popbal.io.intruder_outputs import size_label, write_intruder_outputs
+from popbal.io.metadata import run_metadata
+from popbal.io.runfile import RunFile, RunFileError, build_field, load_run_file
+from popbal.io.state_storage import write_states
+from popbal.io.vtk import write_grid_vtu
+from popbal.io.xdmf import write_time_series
+from popbal.operator.transport import IntruderTransport
+from popbal.solvers.steady import steady_intruder
+from popbal.solvers.transient import evolve_intruder
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser("run", help="a whole run described by a TOML run file")
+    parser.add_argument("config", type=Path, metavar="CONFIG.toml", help="run file (see popbal.io.runfile)")
+    parser.add_argument(
+        "--dry-run", action="store_true", help="validate the run file and print the plan, without solving"
+    )
+    parser.set_defaults(run=run)
+
+
+def _scaling(run_file: RunFile) -> StressScaling | None:
+    exponent = run_file.model.scaling_exponent
+    return None if exponent == 1.0 else PowerLawScaling(exponent)
+
+
+def _steady_mixture():
+    """``popbal.mixture.steady_mixture``, or a clear error if this popbal lacks it."""
+    try:
+        from popbal.mixture import steady_mixture
+    except ImportError:
+        raise RunFileError(
+            "the [mixture] section needs popbal.mixture.steady_mixture, which this installation of popbal does not "
+            "provide; use an [intruder] section, or a popbal version with the mixture solver"
+        ) from None
+    return steady_mixture
+
+
+def plan(run_file: RunFile) -> str:
+    """What a run would do, one line per step (the ``--dry-run`` output)."""
+    f, out = run_file.field, run_file.output
+    source = f.source if f.path is None else f"{f.source} {run_file.resolve(f.path)}"
+    if f.source == "piv":
+        source += f" ({f.format}, min_samples = {f.min_samples})"
+    lines = [f"run file   {run_file.path}: valid", f"field      {source}"]
+    if run_file.grid.shape is not None:
+        lines.append(f"grid       {run_file.grid.shape[0]} × {run_file.grid.shape[1]} cells")
+    m = run_file.model
+    lines.append(
+        f"model      c = {m.c:g} 1/s, tau = {m.tau:g} s, closure {m.closure}, scaling exponent {m.scaling_exponent:g}"
+    )
+    if run_file.intruder is not None:
+        i = run_file.intruder
+        timing = f", t_end = {i.t_end:g} s, dt = {i.dt:g} s" if i.solver == "evolve" else ""
+        lines.append(f"intruder   {i.solver} s/s̄ = {', '.join(f'{r:g}' for r in i.size_ratios)}{timing}")
+    else:
+        _steady_mixture()
+        mix = run_file.mixture
+        lines.append(f"mixture    sizes {mix.sizes}, fractions {mix.fractions}")
+    extras = [name for name in ("xdmf", "states", "render", "figure2") if getattr(out, name)]
+    lines.append(
+        f"outputs    {run_file.output_directory} (VTU, figure, summary.json; {', '.join(extras) or 'no extras'})"
+    )
+    return "\n".join(lines)
+
+
+def _intruders(run_file: RunFile, field: KinematicField, metadata: dict[str, Any], out: Path) -> dict[str, Any]:
+    """Solve every intruder size and write the per-size outputs; returns the summary."""
+    i, m = run_file.intruder, run_file.model
+    scaling = _scaling(run_file)
+    transport = IntruderTransport(field)
+    if i.solver == "steady":
+        result = steady_intruder(field, i.size_ratios, c=m.c, tau=m.tau, closure=m.closure, scaling=scaling)
+        densities = [result.select(k) for k in range(result.size_ratios.size)]
+        extras = [{"residual": float(r), "solve_time_s": float(t)} for r, t in zip(result.residual, result.solve_time)]
+        params = [result.params] * len(densities)
+    else:
+        runs = [
+            evolve_intruder(
+                field,
+                ratio,
+                i.t_end,
+                dt=i.dt,
+                c=m.c,
+                tau=m.tau,
+                closure=m.closure,
+                scaling=scaling,
+                n_snapshots=i.n_snapshots,
+                progress=True,
+            )
+            for ratio in i.size_ratios
+        ]
+        densities = [evolution.density for evolution in runs]
+        extras = [{"mass_error": r.mass_error, "solve_time_s": r.info["wall_time"]} for r in runs]
+        params = [evolution.params for evolution in runs]
+        for evolution, extra in zip(runs, extras):
+            stem = f"evolve_{size_label(evolution.size_ratio)}"
+            if run_file.output.xdmf:
+                mask = np.broadcast_to(field.mask.astype(float), evolution.densities.shape)
+                series = {"density": evolution.densities, "mask": mask}
+                path = write_time_series(out / f"{stem}.xdmf", field.grid, evolution.times, series, metadata=metadata)
+                extra["xdmf"] = path.name
+            if run_file.output.states:
+                path = write_states(
+                    out / f"{stem}_states.h5", field, evolution.times, evolution.densities, metadata=metadata
+                )
+                extra["states"] = path.name
+    return write_intruder_outputs(
+        out,
+        field,
+        i.size_ratios,
+        densities,
+        [transport.cell_drift(ratio, p) for ratio, p in zip(i.size_ratios, params)],
+        extras,
+        metadata,
+        title="steady state" if i.solver == "steady" else f"after {i.t_end:g} s",
+        stem=i.solver,
+    )
+
+
+def _mixture_fractions(result: Any, shape: tuple[int, int], n_classes: int) -> np.ndarray:
+    """Volume fractions of a mixture result as (nx, nz, N), from ``.fractions`` or ``.phi``."""
+    for name in ("fractions", "phi"):
+        values = getattr(result, name, None)
+        if values is None:
+            continue
+        values = np.asarray(values, dtype=float)
+        if values.shape == shape + (n_classes,):
+            return values
+        if values.shape == (n_classes,) + shape:
+            return np.moveaxis(values, 0, -1)
+    raise TypeError(f"popbal.mixture.steady_mixture returned {type(result).__name__} without (nx, nz, N) fractions")
+
+
+def _mixture(run_file: RunFile, field: KinematicField, metadata: dict[str, Any], out: Path) -> dict[str, Any]:
+    """Solve the steady mixture and write ``mixture.vtu`` and ``summary.json``."""
+    mix, m = run_file.mixture, run_file.model
+    options = {} if mix.diffusion is None else {"diffusion": mix.diffusion}
+    result = _steady_mixture()(field, mix.sizes, mix.fractions, c=m.c, tau=m.tau, **options)
+    phi = _mixture_fractions(result, field.shape, len(mix.sizes))
+    cells = {f"phi_{k + 1}": phi[..., k] for k in range(phi.shape[-1])}
+    vtu = write_grid_vtu(
+        out / "mixture.vtu", field.grid, {**cells, "mask": field.mask.astype(float)}, metadata=metadata
+    )
+    summary = {"mixture": {"sizes": mix.sizes, "fractions": mix.fractions, "vtk": vtu.name}, **metadata}
+    write_text_atomic(out / "summary.json", json.dumps(summary, indent=2) + "\n")
+    return summary
+
+
+def execute(run_file: RunFile) -> dict[str, Any]:
+    """Build the field, solve, and write every output the run file asks for; returns the summary."""
+    field, report = build_field(run_file, progress=True)
+    out = run_file.output_directory
+    out.mkdir(parents=True, exist_ok=True)
+    configuration = {"command": "run", "run_file": str(run_file.path), **run_file.configuration}
+    metadata = run_metadata(configuration, field.metadata)
+    if report is not None:
+        write_grid_vtu(out / "piv_ensemble.vtu", field.grid, report.cell_data(), metadata=metadata)
+    if run_file.output.figure2:
+        write_figure2(field, out, metadata=metadata)
+    solve = _intruders if run_file.intruder is not None else _mixture
+    summary = solve(run_file, field, metadata, out)
+    if run_file.output.render:
+        from popbal.render import render_file
+
+        vtk_files = [entry["vtk"] for entry in summary.get("sizes", [])] or [summary["mixture"]["vtk"]]
+        for name in vtk_files:
+            render_file(out / name, (out / name).with_suffix(".png"))
+    return summary
+
+
+def run(args: argparse.Namespace) -> int:
+    run_file = load_run_file(args.config)
+    if args.dry_run:
+        print(plan(run_file))
+        return 0
+    summary = execute(run_file)
+    for entry in summary.get("sizes", []):
+        print(f"s/s̄ = {entry['size_ratio']:<4g} peak at (x, z) = ({entry['peak_x']:.3f}, {entry['peak_z']:.3f}) m")
+    print(f"wrote {run_file.output_directory}")
+    return 0

@@ -1,0 +1,5 @@
+"""``python -m popbal.fields DIRECTORY``: regenerate the stored default field."""
+
+from popbal.fields.default import main
+
+raise SystemExit(main())
