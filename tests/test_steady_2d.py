@@ -82,3 +82,10 @@ def test_disconnected_mask_is_rejected() -> None:
     field = KinematicField.from_stream_function(grid, np.zeros((21, 7)), p, 0 * p, p)
     with pytest.raises(ValueError, match="2 disconnected pieces.*not unique"):
         steady_intruder(field, 2.0)
+
+
+@pytest.mark.parametrize("c, ratio", [(10.0, 4.9), (2.4, 3.4)])
+def test_strongly_localised_densities_have_no_round_off_negatives(c: float, ratio: float) -> None:
+    """Pinning a cell of tiny probability leaves −1e-16-level negatives; the solver re-pins at the peak."""
+    density = steady_intruder(default_field(), ratio, c=c).density
+    assert density.min() >= 0.0

@@ -8,8 +8,8 @@ from scipy.sparse.linalg import splu
 
 #: SuperLU options for structurally symmetric M-matrices: minimum degree on A + Aᵀ and no
 #: pivoting. Gaussian elimination of a column diagonally dominant M-matrix needs none, and
-#: without it every factor keeps its sign pattern, so solves with a non-negative right-hand
-#: side return non-negative values even in floating point.
+#: without it the factors keep the sign pattern of an M-matrix, so a non-negative
+#: right-hand side gives a non-negative solution up to round-off in the pivots.
 _SUPERLU_OPTIONS = dict(diag_pivot_thresh=0.0, options=dict(SymmetricMode=True))
 
 

@@ -23,12 +23,14 @@ def relative_residual(generator: sp.spmatrix, mass: np.ndarray) -> float:
 
 
 def stationary_distribution(generator: sp.csc_matrix, lu: Factorizer | None = None, pin: int = 0) -> np.ndarray:
-    """Probabilities ``m ≥ 0`` with ``Q m = 0`` and ``Σ m = 1``, by one sparse LU.
+    """Probabilities ``m ≥ 0`` with ``Q m = 0`` and ``Σ m = 1``, by sparse LU.
 
     Row and column ``pin`` are removed and ``m_pin = 1`` is imposed; the reduced
     matrix is a non-singular M-matrix for an irreducible generator, so the
-    solve needs no pivoting and returns non-negative values. The result is
-    then normalised.
+    solve needs no pivoting. The result is then normalised. When the pinned cell
+    holds very little probability (1e-18 of the peak, say), round-off can leave
+    cells at about −1e-16 of the peak; the system is then solved once more with
+    the pin on the most probable cell, which removes them.
 
     Parameters
     ----------
@@ -37,15 +39,23 @@ def stationary_distribution(generator: sp.csc_matrix, lu: Factorizer | None = No
     lu : Factorizer, optional
         Factoriser reused across matrices with the same sparsity pattern (SuperLU by default).
     pin : int
-        Cell whose equation is replaced by the normalisation.
+        Cell whose equation is first replaced by the normalisation.
     """
+    lu = lu or make_factorizer()
+    mass = _pinned_solution(generator, lu, pin)
+    if mass.min() < 0:
+        mass = _pinned_solution(generator, lu, int(np.argmax(mass)))
+    return mass
+
+
+def _pinned_solution(generator: sp.csc_matrix, lu: Factorizer, pin: int) -> np.ndarray:
     n = generator.shape[0]
     if n == 1:
         return np.ones(1)
     keep = np.concatenate((np.arange(pin), np.arange(pin + 1, n)))
     reduced = generator[keep][:, keep]
     rhs = -generator[keep, pin].toarray().ravel()
-    solution = (lu or make_factorizer()).factorize(reduced).solve(rhs)
+    solution = lu.factorize(reduced).solve(rhs)
     mass = np.empty(n)
     mass[keep] = solution
     mass[pin] = 1.0
