@@ -23,9 +23,11 @@ from popbal.fields import (
     default_field,
     perpetual_avalanche,
 )
+from popbal.fitting import DragRateFit, Observations, fit_drag_rate, load_observations
 from popbal.io import load_field, save_field
 from popbal.operator import IntruderTransport
 from popbal.piv import ImageTransform, PIVReport, field_from_piv
+from popbal.sweep import SweepResult, run_sweep
 from popbal.solvers import IntruderDensity, IntruderEvolution, IntruderPDE, evolve_intruder, steady_intruder
 
 try:
@@ -34,6 +36,12 @@ except PackageNotFoundError:  # running from a source tree that is not installed
     __version__ = "0.0.0+unknown"
 
 __all__ = [
+    "DragRateFit",
+    "Observations",
+    "SweepResult",
+    "fit_drag_rate",
+    "load_observations",
+    "run_sweep",
     "HarmonicScaling",
     "ImageTransform",
     "IntruderDensity",

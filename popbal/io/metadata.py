@@ -13,7 +13,10 @@ from typing import Any
 import numpy as np
 
 #: Distributions whose versions are recorded with every output.
-DEPENDENCIES = ("popbal", "numpy", "scipy", "numba", "py-pde", "meshio", "pyvista", "vtk", "h5py", "matplotlib")
+DEPENDENCIES = (
+    "popbal", "numpy", "scipy", "numba", "py-pde", "meshio", "pyvista", "vtk", "h5py", "matplotlib",
+    "dask", "distributed", "xarray", "h5netcdf",
+)
 
 #: Name of the metadata record inside output files (VTK field data, HDF5 attribute, XDMF information).
 METADATA_NAME = "popbal_metadata"

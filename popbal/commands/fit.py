@@ -1,0 +1,108 @@
+"""``popbal fit``: the drag rate c (and optionally τ) that best reproduces observed histograms."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from popbal.closures import CLOSURES, DEFAULT_CORRELATION_TIME
+from popbal.commands.common import add_field_arguments, load_kinematics
+from popbal.fitting.distances import DISTANCES
+from popbal.fitting.figure import plot_misfit_curve
+from popbal.fitting.fit import fit_drag_rate
+from popbal.fitting.observations import load_observations
+from popbal.io.atomic import write_text_atomic
+from popbal.io.metadata import run_metadata
+
+
+def bounds_pair(text: str) -> tuple[float, float]:
+    """Parse ``LOW,HIGH`` (two numbers; their order and sign are checked by the fit)."""
+    try:
+        values = tuple(float(item) for item in text.split(","))
+    except ValueError:
+        values = ()
+    if len(values) != 2:
+        raise argparse.ArgumentTypeError(f"bounds must be two numbers LOW,HIGH, got {text!r}")
+    return values  # type: ignore[return-value]
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser("fit", help="fit the drag rate c (and τ) to observed intruder histograms")
+    parser.add_argument(
+        "observations", type=Path, metavar="FILE.npz",
+        help="arrays size_ratios (ns,) and counts or density (nx, nz, ns) on the field's grid",
+    )
+    add_field_arguments(parser)
+    parser.add_argument("--distance", choices=DISTANCES, default="kl", help="misfit per size (default %(default)s)")
+    parser.add_argument(
+        "--c-bounds", type=bounds_pair, default=(2.0, 200.0), metavar="LOW,HIGH", help="search range of c, 1/s (default 2,200)"
+    )
+    parser.add_argument(
+        "--tau", type=float, default=DEFAULT_CORRELATION_TIME, help="correlation time if not fitted, s (default %(default)s)"
+    )
+    parser.add_argument("--fit-tau", action="store_true", help="also fit τ (a 2D search)")
+    parser.add_argument(
+        "--tau-bounds", type=bounds_pair, default=(1e-4, 1e-1), metavar="LOW,HIGH",
+        help="search range of τ, s (default 1e-4,1e-1)",
+    )
+    parser.add_argument("--closure", choices=CLOSURES, default="fick", help="diffusion closure (default %(default)s)")
+    parser.add_argument("--scan", type=int, default=25, metavar="N", help="points of the scan in c (default %(default)s)")
+    parser.add_argument(
+        "--bootstrap", type=int, default=100, metavar="N", help="bootstrap replicates, 0 for none (default %(default)s)"
+    )
+    parser.add_argument("--confidence", type=float, default=0.95, help="coverage of the interval (default %(default)s)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the bootstrap resampling (default %(default)s)")
+    parser.add_argument("--out", type=Path, default=Path("popbal-fit"), help="output directory (default %(default)s)")
+    parser.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    field = load_kinematics(args)
+    observations = load_observations(args.observations)
+    configuration = {
+        "command": "fit",
+        "observations": str(args.observations),
+        "observed_kind": observations.kind,
+        "size_ratios": observations.size_ratios.tolist(),
+        "distance": args.distance,
+        "c_bounds": list(args.c_bounds),
+        "fit_tau": args.fit_tau,
+        "tau": args.tau,
+        "tau_bounds": list(args.tau_bounds),
+        "closure": args.closure,
+        "scan": args.scan,
+        "n_bootstrap": args.bootstrap,
+        "confidence": args.confidence,
+        "seed": args.seed,
+    }
+    fit = fit_drag_rate(
+        field,
+        observations.size_ratios,
+        observations.values,
+        observed_kind=observations.kind,
+        distance=args.distance,
+        c_bounds=args.c_bounds,
+        tau=args.tau,
+        fit_tau=args.fit_tau,
+        tau_bounds=args.tau_bounds,
+        closure=args.closure,
+        n_grid=args.scan,
+        n_bootstrap=args.bootstrap,
+        confidence=args.confidence,
+        seed=args.seed,
+        progress=True,
+    )
+    figure = plot_misfit_curve(args.out / "fit.png", fit)
+    record = {**fit.to_dict(), "figure": figure.name, **run_metadata(configuration, field.metadata)}
+    write_text_atomic(args.out / "fit.json", json.dumps(record, indent=2) + "\n")
+    interval = ""
+    if fit.interval is not None:
+        interval = f", {100 * fit.confidence:g} % interval [{fit.interval[0]:.3g}, {fit.interval[1]:.3g}]"
+    print(f"c = {fit.c:.4g} 1/s{interval}; τ = {fit.tau:.3g} s; {fit.distance} misfit {fit.misfit:.4f}")
+    for ratio, misfit in zip(fit.size_ratios, fit.per_size_misfit):
+        print(f"  s/s̄ = {ratio:<4g} misfit {misfit:.4f}")
+    if fit.on_bound:
+        print("warning: the optimum lies on a bound of the search; widen --c-bounds / --tau-bounds")
+    print(f"wrote {args.out}/fit.json and {args.out}/{figure.name}")
+    return 0

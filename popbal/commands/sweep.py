@@ -1,0 +1,76 @@
+"""``popbal sweep``: steady densities over s/s̄ × c × τ on a Dask cluster, resumable."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from popbal.closures import CLOSURES, DEFAULT_CORRELATION_TIME, DEFAULT_DRAG_RATE
+from popbal.commands.common import PAPER_SIZE_RATIOS, add_field_arguments, load_kinematics, ratio_list
+
+
+def value_list(text: str) -> list[float]:
+    """Parse ``A,B,...`` or ``START:STOP:N`` (N values evenly spaced in log), each > 0."""
+    parts = text.split(":")
+    try:
+        if len(parts) == 3:
+            start, stop, count = float(parts[0]), float(parts[1]), int(parts[2])
+            if min(start, stop) <= 0 or count < 1:
+                raise argparse.ArgumentTypeError(f"START:STOP:N needs START, STOP > 0 and N ≥ 1, got {text!r}")
+            return np.geomspace(start, stop, count).tolist()
+        values = [float(item) for item in text.split(",") if item.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"values must look like A,B,... or START:STOP:N, got {text!r}") from None
+    if not values or min(values) <= 0:
+        raise argparse.ArgumentTypeError(f"values must be > 0, got {text!r}")
+    return values
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser("sweep", help="steady densities over size ratios × c × τ on a Dask cluster")
+    parser.add_argument(
+        "--ratio", type=ratio_list, default=list(PAPER_SIZE_RATIOS), metavar="R[,R...]",
+        help="intruder sizes s/s̄ (default: the paper's 4.9,3.4,2.1,1.6,1.2)",
+    )
+    parser.add_argument(
+        "--c", type=value_list, default=[DEFAULT_DRAG_RATE], metavar="LIST",
+        help=f"drag rates c, 1/s: A,B,... or START:STOP:N log-spaced (default {DEFAULT_DRAG_RATE:g})",
+    )
+    parser.add_argument(
+        "--tau", type=value_list, default=[DEFAULT_CORRELATION_TIME], metavar="LIST",
+        help=f"correlation times τ, s, as --c (default {DEFAULT_CORRELATION_TIME:g})",
+    )
+    parser.add_argument("--closure", choices=CLOSURES, default="fick", help="diffusion closure (default %(default)s)")
+    add_field_arguments(parser)
+    parser.add_argument(
+        "--scheduler", metavar="ADDRESS", help="run on the Dask scheduler at ADDRESS (default: a new LocalCluster)"
+    )
+    parser.add_argument("--workers", type=int, default=2, help="workers of the LocalCluster (default %(default)s)")
+    parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    parser.add_argument(
+        "--out", type=Path, default=Path("popbal-sweep"),
+        help="output directory: sweep.nc and the per-point files in sweep-points/ (default %(default)s)",
+    )
+    parser.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from popbal.sweep.sweep import run_sweep
+
+    result = run_sweep(
+        load_kinematics(args),
+        args.ratio,
+        args.c,
+        args.tau,
+        args.out / "sweep.nc",
+        closure=args.closure,
+        scheduler=args.scheduler,
+        n_workers=args.workers,
+        progress=not args.no_progress,
+    )
+    residual = float(result.dataset["residual"].max())
+    print(f"{result.computed} points solved, {result.reused} reused; largest residual {residual:.1e}")
+    print(f"wrote {result.path}")
+    return 0

@@ -1,0 +1,35 @@
+"""Fitting the drag rate c (and τ) to observed intruder histograms.
+
+The figure of a fit (:func:`popbal.fitting.figure.plot_misfit_curve`) is not
+imported here, so that importing the package does not load matplotlib.
+"""
+
+from popbal.fitting.distances import (
+    DISTANCES,
+    Distance,
+    density_probabilities,
+    hellinger_distance,
+    histogram_probabilities,
+    kl_divergence,
+    l1_distance,
+    probability_distance,
+)
+from popbal.fitting.fit import DragRateFit, fit_drag_rate
+from popbal.fitting.observations import OBSERVED_KINDS, ObservedKind, Observations, load_observations
+
+__all__ = [
+    "DISTANCES",
+    "Distance",
+    "DragRateFit",
+    "OBSERVED_KINDS",
+    "ObservedKind",
+    "Observations",
+    "density_probabilities",
+    "fit_drag_rate",
+    "hellinger_distance",
+    "histogram_probabilities",
+    "kl_divergence",
+    "l1_distance",
+    "load_observations",
+    "probability_distance",
+]

@@ -1,0 +1,115 @@
+"""Bracketed search of the misfit minimum in (log c, log τ), over a scan grid computed once."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.optimize import minimize, minimize_scalar
+from tqdm import tqdm
+
+from popbal.closures import Closure
+from popbal.fields.kinematic import KinematicField
+from popbal.fitting.distances import Distance, density_probabilities, probability_distance
+from popbal.solvers.steady import steady_intruder
+
+
+class MisfitSearch:
+    """The model, its probabilities on the scan grid, and the bracketed search of a misfit minimum.
+
+    Parameters
+    ----------
+    field : KinematicField
+    ratios : ndarray, shape (ns,)
+        Intruder sizes s/s̄.
+    closure : {"fick", "ito"}
+    distance : {"kl", "l1", "hellinger"}
+    log_c : ndarray, shape (n_c,)
+        Evenly spaced scan grid of log c (c in 1/s); its ends bound the search.
+    log_tau : ndarray, shape (n_tau,)
+        Evenly spaced scan grid of log τ (τ in s); a single value holds τ fixed.
+    xatol : float
+        Tolerance of the refinement in log c and log τ.
+    progress : bool
+        Show a progress bar of the scan.
+    """
+
+    def __init__(
+        self,
+        field: KinematicField,
+        ratios: np.ndarray,
+        closure: Closure,
+        distance: Distance,
+        log_c: np.ndarray,
+        log_tau: np.ndarray,
+        xatol: float,
+        progress: bool,
+    ) -> None:
+        self.field, self.ratios, self.closure, self.distance, self.xatol = field, ratios, closure, distance, xatol
+        self.log_c, self.log_tau = log_c, log_tau
+        self.fit_tau = log_tau.size > 1
+        self.lower, self.upper = np.array([log_c[0], log_tau[0]]), np.array([log_c[-1], log_tau[-1]])
+        self.step = np.array([log_c[1] - log_c[0], log_tau[1] - log_tau[0] if self.fit_tau else 0.0])
+        self.solves = 0
+        points = [(a, b) for a in log_c for b in log_tau]
+        models = [self.model(np.array(point)) for point in tqdm(points, desc="scan", disable=not progress)]
+        self.bank = np.reshape(models, (log_c.size, log_tau.size) + models[0].shape)
+
+    def model(self, theta: np.ndarray) -> np.ndarray:
+        """Model cell probabilities (n_active, ns) at ``theta = (log c, log τ)``."""
+        self.solves += 1
+        c, tau = (float(value) for value in np.exp(theta))
+        result = steady_intruder(self.field, self.ratios, c=c, tau=tau, closure=self.closure)
+        return density_probabilities(self.field.grid, result.density_xzs)
+
+    def misfit(self, observed: np.ndarray, theta: np.ndarray) -> float:
+        """Total misfit (summed over sizes) of the model at ``theta`` to ``observed`` (n_active, ns)."""
+        return float(probability_distance(observed, self.model(theta), self.distance).sum())
+
+    def grid_misfit(self, observed: np.ndarray) -> np.ndarray:
+        """Distance per size on the scan grid, shape (n_c, n_tau, ns)."""
+        return probability_distance(observed, self.bank, self.distance, axis=2)
+
+    def fit(self, observed: np.ndarray) -> np.ndarray:
+        """``(log c, log τ)`` of the minimum misfit to ``observed`` (n_active, ns).
+
+        Starts from the best scan point and refines within one scan step of it;
+        while the refined point lands on an edge of that box that is not a
+        bound, the box is re-centred there and the refinement repeated (c and τ
+        trade off, so the scan's best τ need not bracket the optimum).
+        """
+        total = self.grid_misfit(observed).sum(axis=2)
+        best = np.unravel_index(np.argmin(total), total.shape)
+        theta, value = np.array([self.log_c[best[0]], self.log_tau[best[1]]]), float(total[best])
+        for _ in range(self.log_c.size + self.log_tau.size):
+            low, high = np.maximum(theta - self.step, self.lower), np.minimum(theta + self.step, self.upper)
+            refined, refined_value = self._refine(observed, theta, low, high)
+            if refined_value > value:
+                break
+            theta, value = refined, refined_value
+            at_low = (theta - low < 2 * self.xatol) & (low > self.lower)
+            at_high = (high - theta < 2 * self.xatol) & (high < self.upper)
+            if not np.any(at_low | at_high):
+                break
+        return theta
+
+    def on_bound(self, theta: np.ndarray) -> bool:
+        """Whether a fitted coordinate of ``theta`` lies within the tolerance of a bound of the search."""
+        margin = np.minimum(theta - self.lower, self.upper - theta)
+        return bool(np.any(margin[: 2 if self.fit_tau else 1] < 2 * self.xatol))
+
+    def _refine(
+        self, observed: np.ndarray, start: np.ndarray, low: np.ndarray, high: np.ndarray
+    ) -> tuple[np.ndarray, float]:
+        """Bounded Brent search in log c, or a bounded Nelder–Mead simplex in (log c, log τ)."""
+        if not self.fit_tau:
+            found = minimize_scalar(
+                lambda t: self.misfit(observed, np.array([t, start[1]])),
+                bounds=(low[0], high[0]), method="bounded", options={"xatol": self.xatol},
+            )
+            return np.array([found.x, start[1]]), float(found.fun)
+        inward = np.where(start <= 0.5 * (low + high), 0.5, -0.5) * self.step
+        simplex = start + np.array([[0.0, 0.0], [inward[0], 0.0], [0.0, inward[1]]])
+        found = minimize(
+            lambda t: self.misfit(observed, t), start, method="Nelder-Mead", bounds=list(zip(low, high)),
+            options={"xatol": self.xatol, "fatol": 1e-9, "initial_simplex": simplex},
+        )
+        return found.x, float(found.fun)
