@@ -1,9 +1,10 @@
 """Cost and memory of the direct steady solve against the number of cells (issue 7).
 
-Run: ``python validation/bench_scaling.py [--max-cells 4e6]``. Each grid runs in a fresh
-process; it prints assembly, factorisation+solve time, the LU fill and the peak resident
-memory, fits power laws ``cost ∝ n^k`` over the grids with ≥ 1e5 cells, and writes
-``validation/results/scaling.md`` and ``scaling.png``.
+Run: ``python validation/bench_scaling.py [--max-cells 4.2e6] [--solver superlu|iterative|pardiso]``
+(about 10 minutes per solver on 2 cores). Each grid runs in a fresh process; it prints
+assembly and solve time, the LU fill (direct solvers) and the peak resident memory, fits
+power laws ``cost ∝ n^k`` over the grids with ≥ 1e5 cells, and writes
+``validation/results/scaling_<solver>.md`` and ``scaling_<solver>.png``.
 """
 
 from __future__ import annotations
@@ -25,8 +26,9 @@ SHAPES = [(62, 12), (124, 25), (248, 50), (496, 100), (992, 200), (1984, 400), (
 def measure(shape: tuple[int, int], solver: str) -> dict[str, float]:
     """Time one steady solve of s/s̄ = 3.4 (after a warm-up on the same field) in this process."""
     from popbal import IntruderTransport, SegregationParameters, perpetual_avalanche
-    from popbal.solvers.steady import relative_residual, stationary_distribution
     from popbal.solvers.backends import make_factorizer
+    from popbal.solvers.multilevel import multilevel_stationary_distribution
+    from popbal.solvers.steady import relative_residual, stationary_distribution
 
     field = perpetual_avalanche(shape)
     transport = IntruderTransport(field)
@@ -34,15 +36,19 @@ def measure(shape: tuple[int, int], solver: str) -> dict[str, float]:
     start = time.perf_counter()
     generator = transport.generator(3.4, params)
     assembly = time.perf_counter() - start
-    factorizer = make_factorizer(solver)
     start = time.perf_counter()
-    mass = stationary_distribution(generator, factorizer)
+    if solver == "iterative":
+        mass, _ = multilevel_stationary_distribution(generator, field.grid)
+        factorizer = None
+    else:
+        factorizer = make_factorizer(solver)
+        mass = stationary_distribution(generator, factorizer)
     solve = time.perf_counter() - start
     return {
         "cells": float(generator.shape[0]),
         "assembly_s": assembly,
         "solve_s": solve,
-        "fill": float(getattr(factorizer, "last_fill", np.nan)),
+        "fill": float(factorizer.last_fill) if factorizer is not None else float("nan"),
         "residual": relative_residual(generator, mass),
         "min_density": float(mass.min()),
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
@@ -81,8 +87,8 @@ def main() -> None:
     cells = np.array([r["cells"] for r in rows])
     large = cells >= 1e5
     solve_k = fit_exponent(cells[large], np.array([r["solve_s"] for r in rows])[large])
-    memory_k = fit_exponent(cells[large], np.array([r["fill"] for r in rows])[large])
-    print(f"fit over grids with ≥ 1e5 cells: solve time ∝ n^{solve_k:.2f}, LU fill ∝ n^{memory_k:.2f}")
+    memory_k = fit_exponent(cells[large], np.array([r["peak_rss_mb"] for r in rows])[large])
+    print(f"fit over grids with ≥ 1e5 cells: solve time ∝ n^{solve_k:.2f}, peak memory ∝ n^{memory_k:.2f}")
     write_report(rows, solve_k, memory_k, args.solver)
 
 
@@ -100,12 +106,13 @@ def write_report(rows: list[dict], solve_k: float, memory_k: float, solver: str)
     left.loglog(cells, [r["assembly_s"] for r in rows], "s--", label="assemble")
     left.set(xlabel="cells", ylabel="wall time (s)")
     left.legend(fontsize=8)
-    right.loglog(cells, [r["peak_rss_mb"] for r in rows], "o-", label="peak RSS (MB)")
-    right.loglog(cells, [r["fill"] * 12 / 1e6 for r in rows], "s--", label=f"LU factors, 12 B/nnz (∝ n^{memory_k:.2f})")
+    right.loglog(cells, [r["peak_rss_mb"] for r in rows], "o-", label=f"peak RSS (∝ n^{memory_k:.2f})")
+    if solver != "iterative":
+        right.loglog(cells, [r["fill"] * 12 / 1e6 for r in rows], "s--", label="LU factors, 12 B/nnz")
     right.set(xlabel="cells", ylabel="memory (MB)")
     right.legend(fontsize=8)
     RESULTS.mkdir(exist_ok=True)
-    write_atomic(RESULTS / "scaling.png", lambda path: fig.savefig(path, dpi=120, format="png"))
+    write_atomic(RESULTS / f"scaling_{solver}.png", lambda path: fig.savefig(path, dpi=120, format="png"))
     lines = [
         "# Steady-solve scaling",
         "",
@@ -120,8 +127,9 @@ def write_report(rows: list[dict], solve_k: float, memory_k: float, solver: str)
         f"| {r['peak_rss_mb']:.0f} | {r['residual']:.1e} |"
         for r in rows
     ]
-    lines += ["", f"Fit over grids with ≥ 1e5 cells: time ∝ n^{solve_k:.2f}, LU fill ∝ n^{memory_k:.2f}.", "", "![scaling](scaling.png)", ""]
-    write_text_atomic(RESULTS / "scaling.md", "\n".join(lines))
+    lines += ["", f"Fit over grids with ≥ 1e5 cells: time ∝ n^{solve_k:.2f}, peak memory ∝ n^{memory_k:.2f}.", "",
+              f"![scaling](scaling_{solver}.png)", ""]
+    write_text_atomic(RESULTS / f"scaling_{solver}.md", "\n".join(lines))
 
 
 if __name__ == "__main__":

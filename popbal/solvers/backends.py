@@ -1,7 +1,9 @@
-"""Sparse direct solver backends for the steady state: SuperLU (default) and optional PARDISO."""
+"""Linear solver backends for the steady state: SuperLU, optional PARDISO, and the choice between
+a direct and the iterative (multilevel) solve."""
 
 from __future__ import annotations
 
+import os
 from typing import Literal, Protocol, get_args
 
 import numpy as np
@@ -13,8 +15,38 @@ from popbal.solvers.sparse_lu import OrderedLU
 #: ``superlu``: scipy's SuperLU without pivoting (non-negative to round-off, ordering
 #: reused between sizes). ``pardiso``: Intel MKL PARDISO through pypardiso, if installed
 #: (it pivots and perturbs, so densities far below the peak may come out as −1e-18).
-Solver = Literal["superlu", "pardiso"]
+#: ``iterative``: aggregation cascade with ILU-GMRES (:mod:`popbal.solvers.multilevel`),
+#: for grids whose LU factors do not fit in memory. ``auto``: SuperLU while its estimated
+#: memory fits in half of the available memory, else ``iterative``.
+Solver = Literal["auto", "superlu", "pardiso", "iterative"]
 SOLVERS: tuple[str, ...] = get_args(Solver)
+DIRECT_SOLVERS = ("superlu", "pardiso")
+
+#: Bytes per LU non-zero including SuperLU's working memory (measured: 4.0 GB peak for
+#: 1.3e8 non-zeros at 1.6 million cells), and the fill per cell, 6 log₂ n (measured
+#: 13–82 non-zeros per cell from 744 to 1.6 million cells: this bounds it from above).
+_BYTES_PER_NONZERO = 30.0
+
+
+def direct_memory_estimate(n_cells: int) -> float:
+    """Upper estimate of the memory a SuperLU steady solve needs, bytes."""
+    return _BYTES_PER_NONZERO * 6.0 * np.log2(max(n_cells, 2)) * n_cells
+
+
+def available_memory() -> float:
+    """Physical memory available now, bytes (from sysconf; infinite where unknown)."""
+    try:
+        return float(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+    except (ValueError, OSError, AttributeError):
+        return float("inf")
+
+
+def choose_solver(solver: str, n_cells: int) -> str:
+    """Resolve ``auto`` to ``superlu`` or ``iterative`` for a problem of ``n_cells`` unknowns."""
+    require_choice("solver", solver, SOLVERS)
+    if solver != "auto":
+        return solver
+    return "superlu" if direct_memory_estimate(n_cells) < 0.5 * available_memory() else "iterative"
 
 
 class Factorizer(Protocol):
@@ -59,8 +91,8 @@ def pardiso_available() -> bool:
 
 
 def make_factorizer(solver: str = "superlu") -> Factorizer:
-    """A fresh factoriser for ``solver`` (see :data:`Solver`)."""
-    require_choice("solver", solver, SOLVERS)
+    """A fresh direct factoriser, ``superlu`` or ``pardiso``."""
+    require_choice("direct solver", solver, DIRECT_SOLVERS)
     if solver == "pardiso":
         if not pardiso_available():
             raise ValueError("solver 'pardiso' needs pypardiso: pip install pypardiso (or use solver='superlu')")

@@ -12,7 +12,8 @@ from popbal.closures import DEFAULT_CORRELATION_TIME, DEFAULT_DRAG_RATE, Closure
 from popbal.fields.kinematic import KinematicField
 from popbal.operator.transport import IntruderTransport
 from popbal.solvers.arguments import require_field, segregation_parameters, size_ratio_array
-from popbal.solvers.backends import Factorizer, Solver, make_factorizer
+from popbal.solvers.backends import Factorizer, Solver, choose_solver, make_factorizer
+from popbal.solvers.multilevel import multilevel_stationary_distribution
 from popbal.solvers.results import IntruderDensity
 
 
@@ -75,7 +76,7 @@ def steady_intruder(
     closure: Closure = "fick",
     *,
     scaling: StressScaling | None = None,
-    solver: Solver = "superlu",
+    solver: Solver = "auto",
 ) -> IntruderDensity:
     """Steady position density of a single intruder, by a direct sparse solve.
 
@@ -96,8 +97,11 @@ def steady_intruder(
         Diffusion closure (MODEL.md §3).
     scaling : StressScaling, optional
         Kinetic-stress fraction f(s, s̄_H); the paper's s̄_H/s by default.
-    solver : {"superlu", "pardiso"}
-        Sparse direct backend; ``pardiso`` needs the optional pypardiso package.
+    solver : {"auto", "superlu", "pardiso", "iterative"}
+        ``superlu``: direct sparse LU (non-negative results). ``pardiso``: the optional
+        pypardiso package. ``iterative``: aggregation cascade with ILU-GMRES, for grids
+        whose LU does not fit in memory. ``auto``: SuperLU unless its estimated memory
+        exceeds half the available memory.
 
     Returns
     -------
@@ -116,17 +120,23 @@ def steady_intruder(
     params = segregation_parameters(c, tau, closure, scaling)
     transport = IntruderTransport(field)
     area = field.grid.cell_area.ravel()[transport.active]
-    lu = make_factorizer(solver)
+    solver = choose_solver(solver, int(transport.active.size))
+    lu = make_factorizer(solver) if solver != "iterative" else None
+    info: dict = {"method": solver}
     density = np.zeros(field.shape + (ratios.size,))
     residual = np.zeros(ratios.size)
     elapsed = np.zeros(ratios.size)
     for k, ratio in enumerate(ratios):
         start = time.perf_counter()
         generator = transport.generator(ratio, params)
-        mass = stationary_distribution(generator, lu)
+        if lu is None:
+            mass, levels = multilevel_stationary_distribution(generator, field.grid)
+            info.setdefault("levels", []).append(levels)
+        else:
+            mass = stationary_distribution(generator, lu)
         elapsed[k] = time.perf_counter() - start
         residual[k] = relative_residual(generator, mass)
         layer = np.zeros(field.grid.mask.size)
         layer[transport.active] = mass / area
         density[..., k] = layer.reshape(field.shape)
-    return IntruderDensity(field, ratios, params, density, residual, elapsed, {"method": f"direct sparse LU ({solver})"}, scalar)
+    return IntruderDensity(field, ratios, params, density, residual, elapsed, info, scalar)
