@@ -11,8 +11,24 @@ from popbal.closures import SegregationParameters
 from popbal.fields.kinematic import KinematicField
 
 
+class OnField:
+    """Mixin for results that keep the :class:`KinematicField` they were computed on as ``field``."""
+
+    field: KinematicField
+
+    @property
+    def x(self) -> np.ndarray:
+        """Cell centres along the belt, m, shape (nx,)."""
+        return self.field.x
+
+    @property
+    def z(self) -> np.ndarray:
+        """Cell centres normal to the belt, m, shape (nz,)."""
+        return self.field.z
+
+
 @dataclass(eq=False)
-class IntruderDensity:
+class IntruderDensity(OnField):
     """Intruder position densities on the (x, z, s) grid.
 
     Attributes
@@ -41,16 +57,6 @@ class IntruderDensity:
     solve_time: np.ndarray
     info: dict[str, Any] = field(default_factory=dict)
     scalar: bool = False
-
-    @property
-    def x(self) -> np.ndarray:
-        """Cell centres along the belt, m, shape (nx,)."""
-        return self.field.x
-
-    @property
-    def z(self) -> np.ndarray:
-        """Cell centres normal to the belt, m, shape (nz,)."""
-        return self.field.z
 
     @property
     def density(self) -> np.ndarray:

@@ -16,6 +16,7 @@ from popbal.fields.kinematic import KinematicField
 from popbal.operator.transport import IntruderTransport
 from popbal.solvers.arguments import require_field, segregation_parameters
 from popbal.solvers.initial import initial_density
+from popbal.solvers.results import OnField
 from popbal.solvers.sparse_lu import OrderedLU
 
 #: Default implicit step, s: 2 000 steps for the paper's 100 s of flow.
@@ -23,7 +24,7 @@ DEFAULT_TIME_STEP = 0.05
 
 
 @dataclass(eq=False)
-class IntruderEvolution:
+class IntruderEvolution(OnField):
     """Intruder density over time.
 
     Attributes
@@ -49,16 +50,6 @@ class IntruderEvolution:
     densities: np.ndarray
     mass_error: float
     info: dict[str, Any] = dataclass_field(default_factory=dict)
-
-    @property
-    def x(self) -> np.ndarray:
-        """Cell centres along the belt, m."""
-        return self.field.x
-
-    @property
-    def z(self) -> np.ndarray:
-        """Cell centres normal to the belt, m."""
-        return self.field.z
 
     @property
     def density(self) -> np.ndarray:
