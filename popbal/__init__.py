@@ -25,6 +25,17 @@ from popbal.fields import (
 )
 from popbal.fitting import DragRateFit, Observations, fit_drag_rate, load_observations
 from popbal.io import load_field, save_field
+from popbal.mixture import (
+    MixtureEvolution,
+    MixturePDE,
+    MixtureState,
+    SizeClasses,
+    evolve_mixture,
+    harmonic_mean_size,
+    mean_size,
+    size_classes,
+    steady_mixture,
+)
 from popbal.operator import IntruderTransport
 from popbal.piv import ImageTransform, PIVReport, field_from_piv
 from popbal.sweep import SweepResult, run_sweep
@@ -36,6 +47,15 @@ except PackageNotFoundError:  # running from a source tree that is not installed
     __version__ = "0.0.0+unknown"
 
 __all__ = [
+    "MixtureEvolution",
+    "MixturePDE",
+    "MixtureState",
+    "SizeClasses",
+    "evolve_mixture",
+    "harmonic_mean_size",
+    "mean_size",
+    "size_classes",
+    "steady_mixture",
     "DragRateFit",
     "Observations",
     "SweepResult",

@@ -91,7 +91,7 @@ def test_errors_name_the_key(tmp_path, edit, message) -> None:
         load_run_file(write(tmp_path, STEADY.replace(old, new)))
 
 
-def test_mixture_schema_and_missing_solver(tmp_path, cli, capsys) -> None:
+def test_mixture_run_file_solves_and_writes(tmp_path, cli) -> None:
     text = STEADY.replace(
         "[intruder]\nsize_ratios = [3.4, 1.2]", "[mixture]\nsizes = [1.0, 2.0]\nfractions = [0.5, 0.5]"
     )
@@ -99,12 +99,9 @@ def test_mixture_schema_and_missing_solver(tmp_path, cli, capsys) -> None:
     assert run_file.mixture.sizes == [1.0, 2.0] and run_file.intruder is None
     with pytest.raises(RunFileError, match="fractions must be ≥ 0 and sum to 1"):
         load_run_file(write(tmp_path, text.replace("[0.5, 0.5]", "[0.5, 0.6]"), "bad.toml"))
-    try:
-        from popbal.mixture import steady_mixture  # noqa: F401
-    except ImportError:
-        with pytest.raises(SystemExit):
-            cli(["run", str(tmp_path / "run.toml"), "--dry-run"])
-        assert "needs popbal.mixture.steady_mixture" in capsys.readouterr().err
+    assert cli(["run", str(write(tmp_path, text, "mix.toml"))]) == 0  # the 31 × 6 grid of STEADY
+    summary = json.loads((run_file.output_directory / "summary.json").read_text())
+    assert len(summary["classes"]) == 2 and summary["configuration"]["command"] == "run"
 
 
 def test_dry_run_validates_without_solving(tmp_path, cli, capsys) -> None:

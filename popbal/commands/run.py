@@ -11,6 +11,8 @@ import numpy as np
 
 from popbal.closures import PowerLawScaling, StressScaling
 from popbal.fields.kinematic import KinematicField
+from popbal.mixture import steady_mixture
+from popbal.mixture.outputs import write_mixture_outputs
 from popbal.figure2 import write_figure2
 from popbal.io.atomic import write_text_atomic
 from popbal.io.intruder_outputs import size_label, write_intruder_outputs
@@ -38,18 +40,6 @@ def _scaling(run_file: RunFile) -> StressScaling | None:
     return None if exponent == 1.0 else PowerLawScaling(exponent)
 
 
-def _steady_mixture():
-    """``popbal.mixture.steady_mixture``, or a clear error if this popbal lacks it."""
-    try:
-        from popbal.mixture import steady_mixture
-    except ImportError:
-        raise RunFileError(
-            "the [mixture] section needs popbal.mixture.steady_mixture, which this installation of popbal does not "
-            "provide; use an [intruder] section, or a popbal version with the mixture solver"
-        ) from None
-    return steady_mixture
-
-
 def plan(run_file: RunFile) -> str:
     """What a run would do, one line per step (the ``--dry-run`` output)."""
     f, out = run_file.field, run_file.output
@@ -68,7 +58,6 @@ def plan(run_file: RunFile) -> str:
         timing = f", t_end = {i.t_end:g} s, dt = {i.dt:g} s" if i.solver == "evolve" else ""
         lines.append(f"intruder   {i.solver} s/s̄ = {', '.join(f'{r:g}' for r in i.size_ratios)}{timing}")
     else:
-        _steady_mixture()
         mix = run_file.mixture
         lines.append(f"mixture    sizes {mix.sizes}, fractions {mix.fractions}")
     extras = [name for name in ("xdmf", "states", "render", "figure2") if getattr(out, name)]
@@ -132,33 +121,13 @@ def _intruders(run_file: RunFile, field: KinematicField, metadata: dict[str, Any
     )
 
 
-def _mixture_fractions(result: Any, shape: tuple[int, int], n_classes: int) -> np.ndarray:
-    """Volume fractions of a mixture result as (nx, nz, N), from ``.fractions`` or ``.phi``."""
-    for name in ("fractions", "phi"):
-        values = getattr(result, name, None)
-        if values is None:
-            continue
-        values = np.asarray(values, dtype=float)
-        if values.shape == shape + (n_classes,):
-            return values
-        if values.shape == (n_classes,) + shape:
-            return np.moveaxis(values, 0, -1)
-    raise TypeError(f"popbal.mixture.steady_mixture returned {type(result).__name__} without (nx, nz, N) fractions")
-
-
 def _mixture(run_file: RunFile, field: KinematicField, metadata: dict[str, Any], out: Path) -> dict[str, Any]:
-    """Solve the steady mixture and write ``mixture.vtu`` and ``summary.json``."""
+    """Solve the steady mixture and write its VTU file, figures and ``summary.json``."""
     mix, m = run_file.mixture, run_file.model
     options = {} if mix.diffusion is None else {"diffusion": mix.diffusion}
-    result = _steady_mixture()(field, mix.sizes, mix.fractions, c=m.c, tau=m.tau, **options)
-    phi = _mixture_fractions(result, field.shape, len(mix.sizes))
-    cells = {f"phi_{k + 1}": phi[..., k] for k in range(phi.shape[-1])}
-    vtu = write_grid_vtu(
-        out / "mixture.vtu", field.grid, {**cells, "mask": field.mask.astype(float)}, metadata=metadata
-    )
-    summary = {"mixture": {"sizes": mix.sizes, "fractions": mix.fractions, "vtk": vtu.name}, **metadata}
-    write_text_atomic(out / "summary.json", json.dumps(summary, indent=2) + "\n")
-    return summary
+    result = steady_mixture(field, mix.sizes, mix.fractions, c=m.c, tau=m.tau, progress=True, **options)
+    solver = {"residual": result.residual, "newton_iterations": result.iterations, **result.info}
+    return write_mixture_outputs(out, result, solver, metadata, title="steady state")
 
 
 def execute(run_file: RunFile) -> dict[str, Any]:

@@ -1,0 +1,228 @@
+r"""The Newton linear system of the mixture and its solution by preconditioned GMRES.
+
+Each Newton step solves
+
+.. math::
+    \Bigl(\frac{V}{\Delta t} + J\Bigr)\,\delta - V\,\delta\lambda = -(r - \lambda V),
+    \qquad \sum_i V_i \delta_{k,i} = I_k^{\text{target}} - I_k(\phi),
+
+where ``J = ∂ residual/∂φ`` and ``Δt`` is the time step (transient) or the
+pseudo-time step (steady state, ``Δt = ∞`` allowed). The class equations sum to
+zero over the cells, so the inventories are imposed as extra equations,
+bordered by one multiplier λ_k per class (a uniform source that vanishes in
+exact arithmetic and spreads the round-off of that sum evenly over the cells).
+
+``J`` couples the classes only through two scalars per face (the harmonic mean
+and the common drift), so it is applied matrix-free in O(N · faces). The
+preconditioner is block-diagonal over classes: each class's own exponentially
+fitted M-matrix (bordered the same way), factorised by sparse LU, so the cost
+grows linearly with N instead of the N³ of an LU of the coupled matrix.
+
+The Krylov iteration starts from the preconditioned right-hand side. The
+inventory rows are identical in the operator and in the preconditioner, so every
+Krylov residual vanishes on them: the inventories are exact after every step,
+whatever the GMRES tolerance.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.linalg import LinearOperator, gmres
+
+from popbal.mixture.exchange import ExchangeState, MixtureExchange
+from popbal.mixture.geometry import MixtureGeometry
+from popbal.solvers.sparse_lu import OrderedLU
+
+#: GMRES restart length: Newton steps need about 5–25 iterations, and each stored Krylov vector
+#: costs N · n_cells doubles.
+KRYLOV_RESTART = 40
+
+
+class ClassMatrices:
+    """Sparse own-class operators ``V/Δt + A_k`` on one geometry, sharing one sparsity pattern.
+
+    ``A_k`` is the derivative of class k's residual with respect to its own
+    fractions with the harmonic mean and the common drift held fixed: an
+    M-matrix whose columns sum to zero.
+    """
+
+    def __init__(self, geometry: MixtureGeometry) -> None:
+        self.geometry = geometry
+        lo, up = geometry.lower, geometry.upper
+        cells = np.arange(geometry.n_cells)
+        self._rows = np.concatenate((lo, lo, up, up, cells))
+        self._cols = np.concatenate((lo, up, lo, up, cells))
+
+    def matrix(self, state: ExchangeState, k: int, inverse_step: float) -> sp.csc_matrix:
+        """``V/Δt + A_k`` as CSC, m²/s; ``inverse_step = 1/Δt`` (1/s, zero for a steady state)."""
+        g = self.geometry
+        a = g.length * state.coefficients.a[k]
+        b = g.length * state.coefficients.b[k]
+        values = np.concatenate((a, -b, -a, b, inverse_step * g.volume))
+        n = g.n_cells
+        return sp.csc_matrix((values, (self._rows, self._cols)), shape=(n, n))
+
+
+class BorderedClassSolver:
+    """Solves the bordered own-class system ``A x − V λ = y``, ``Vᵀ x = z`` for x (n,) and λ (scalar).
+
+    ``A = V/Δt + A_k`` is singular for Δt = ∞, the bordered system is not. With
+    one cell p set apart and r the others, ``A_rr`` is a non-singular M-matrix for
+    every Δt; one LU solve of ``A_rr`` and a 2 × 2 system for ``(λ, x_p)`` solve the
+    bordered system exactly.
+    """
+
+    def __init__(self, matrix: sp.csc_matrix, volume: np.ndarray, pin: int, lu: OrderedLU) -> None:
+        n = matrix.shape[0]
+        self.pin = pin
+        self.keep = np.concatenate((np.arange(pin), np.arange(pin + 1, n)))
+        self.volume_rest = volume[self.keep]
+        rows = matrix.tocsr()
+        self._pin_row = rows[pin, self.keep].toarray().ravel()
+        self._lu = lu.factorize(matrix[self.keep][:, self.keep])
+        self._from_volume = self._lu.solve(self.volume_rest)
+        self._from_pin = self._lu.solve(matrix[self.keep, pin].toarray().ravel())
+        volume_pin = float(volume[pin])
+        coupling = np.array(
+            [
+                [
+                    float(self._pin_row @ self._from_volume) - volume_pin,
+                    float(rows[pin, pin]) - float(self._pin_row @ self._from_pin),
+                ],
+                [float(self.volume_rest @ self._from_volume), volume_pin - float(self.volume_rest @ self._from_pin)],
+            ]
+        )
+        self._coupling_inverse = np.linalg.inv(coupling)
+
+    def solve(self, rhs: np.ndarray, inventory: float) -> tuple[np.ndarray, float]:
+        """``(x, λ)`` for the cell right-hand side ``rhs`` (n,) and the inventory right-hand side."""
+        base = self._lu.solve(rhs[self.keep])
+        multiplier, value = self._coupling_inverse @ np.array(
+            [rhs[self.pin] - float(self._pin_row @ base), inventory - float(self.volume_rest @ base)]
+        )
+        out = np.empty_like(rhs)
+        out[self.keep] = base + self._from_volume * multiplier - self._from_pin * value
+        out[self.pin] = value
+        return out, float(multiplier)
+
+
+@dataclass
+class KrylovReport:
+    """Iterations of one GMRES solve and whether it reached its tolerance."""
+
+    iterations: int
+    converged: bool
+
+
+class ClassPreconditioner:
+    """Block-diagonal (per class) inverse of the bordered own-class operators of one state.
+
+    It may be reused for later states and other Δt: it only has to be close to
+    the Newton operator.
+
+    Parameters
+    ----------
+    matrices : ClassMatrices
+    state : ExchangeState
+        State whose own-class operators are factorised (each set apart at the cell where it is most abundant).
+    inverse_step : float
+        ``1/Δt``, 1/s.
+    factorisers : list of OrderedLU
+        One per class, reused between factorisations.
+    """
+
+    def __init__(
+        self, matrices: ClassMatrices, state: ExchangeState, inverse_step: float, factorisers: list[OrderedLU]
+    ) -> None:
+        volume = matrices.geometry.volume
+        self.inverse_step = float(inverse_step)
+        self._solvers = [
+            BorderedClassSolver(matrices.matrix(state, k, self.inverse_step), volume, int(pin), factorisers[k])
+            for k, pin in enumerate(np.argmax(state.phi, axis=1))
+        ]
+
+    def apply(self, cells: np.ndarray, inventories: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``P⁻¹ (cells, inventories)`` for cells (N, n_cells) and inventories (N,)."""
+        solved = [solver.solve(row, z) for solver, row, z in zip(self._solvers, cells, inventories)]
+        return np.array([x for x, _ in solved]), np.array([m for _, m in solved])
+
+
+class NewtonSystem:
+    r"""Bordered Newton operator of one state, solved by preconditioned GMRES.
+
+    .. math::
+        egin{pmatrix} V/\Delta t + J & -V \ V^{\mathsf T} & 0 \end{pmatrix}
+        egin{pmatrix} \delta \ \delta\lambda \end{pmatrix}
+        = -egin{pmatrix} r - \lambda V \ I(\phi) - I^{	ext{target}} \end{pmatrix}
+
+    with one multiplier λ_k (1/s) per class: a uniform source, zero in exact
+    arithmetic, that lets the inventories be imposed exactly while the class
+    equations (which sum to zero over the cells) absorb their round-off evenly.
+
+    Parameters
+    ----------
+    exchange : MixtureExchange
+    state : ExchangeState
+        The linearisation point.
+    inverse_step : float
+        ``1/Δt``, 1/s (0 for Newton on the steady equations).
+    preconditioner : ClassPreconditioner
+        Factorised at this or an earlier state, possibly with another Δt.
+    """
+
+    def __init__(
+        self, exchange: MixtureExchange, state: ExchangeState, inverse_step: float, preconditioner: ClassPreconditioner
+    ) -> None:
+        self.exchange = exchange
+        self.state = state
+        self.preconditioner = preconditioner
+        self.inverse_step = float(inverse_step)
+        self.volume = exchange.geometry.volume
+        self.shape = state.phi.shape
+
+    def apply(self, cells: np.ndarray, multipliers: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The bordered operator on ``(δ, δλ)``: cell rows (N, n_cells) and inventory rows (N,)."""
+        out = self.exchange.jacobian_product(self.state, cells) + self.inverse_step * self.volume * cells
+        out -= multipliers[:, None] * self.volume
+        return out, cells @ self.volume
+
+    def _split(self, flat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        n = self.shape[0] * self.shape[1]
+        return flat[:n].reshape(self.shape), flat[n:]
+
+    def solve(
+        self, cells: np.ndarray, inventories: np.ndarray, rtol: float, max_iterations: int
+    ) -> tuple[np.ndarray, np.ndarray, KrylovReport]:
+        """``(δ, δλ)`` for the right-hand sides of the cell rows (N, n_cells) and inventory rows (N,).
+
+        Right-preconditioned GMRES, started from ``y₀ = rhs`` (i.e. ``δ₀ = P⁻¹ rhs``):
+        the inventory rows are the same in operator and preconditioner, so every
+        Krylov residual vanishes on them and the inventories are met to round-off.
+        """
+        size = cells.size + inventories.size
+        precondition = self.preconditioner.apply
+
+        def preconditioned(y: np.ndarray) -> np.ndarray:
+            return np.concatenate([part.ravel() for part in self.apply(*precondition(*self._split(y)))])
+
+        operator = LinearOperator((size, size), matvec=preconditioned, dtype=float)
+        flat = np.concatenate((cells.ravel(), inventories))
+        history: list[float] = []
+        y, info = gmres(
+            operator,
+            flat,
+            x0=flat.copy(),
+            rtol=rtol,
+            atol=0.0,
+            restart=min(max_iterations, KRYLOV_RESTART),
+            maxiter=-(-max_iterations // KRYLOV_RESTART),
+            callback=history.append,
+            callback_type="pr_norm",
+        )
+        if info < 0:
+            raise FloatingPointError(f"GMRES broke down (info = {info})")
+        delta, multipliers = precondition(*self._split(y))
+        return delta, multipliers, KrylovReport(len(history), converged=info == 0)

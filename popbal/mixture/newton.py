@@ -1,0 +1,274 @@
+r"""Newton's method for the mixture, globalised by pseudo-transient continuation.
+
+The steady state solves ``residual(φ) = 0`` with the class inventories fixed by
+the initial composition. From a well-mixed start, each iteration takes one
+Newton step of the implicit-Euler equations with pseudo-time step Δt,
+
+.. math::
+    \Bigl(\frac{V}{\Delta t} + J\Bigr)\,\delta = -\mathrm{residual}(\phi)
+
+bordered by the inventory constraints (:mod:`popbal.mixture.linear`), and grows
+Δt by the ratio of successive residuals (switched evolution relaxation), so
+that the iteration starts as time stepping and ends as Newton's method
+(quadratic convergence), followed by up to two plain Newton steps that take
+the residual to round-off. A step that would make a fraction
+negative is shortened to 90 % of the largest admissible step if that is at least
+:data:`MIN_STEP_FRACTION`, otherwise Δt is cut by four and the step is retried:
+nothing is ever clipped or renormalised.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from popbal.mixture.exchange import ExchangeState, MixtureExchange
+from popbal.mixture.linear import ClassMatrices, ClassPreconditioner, NewtonSystem
+from popbal.solvers.sparse_lu import OrderedLU
+
+#: Smallest fraction of a Newton step that is taken instead of shrinking the pseudo-time step.
+MIN_STEP_FRACTION = 0.2
+#: Bounds of the growth factor of the pseudo-time step between iterations.
+STEP_GROWTH = (0.2, 10.0)
+#: Pseudo-time steps above this (s) are treated as infinite: pure Newton steps.
+INFINITE_STEP = 1e12
+#: Newton steps at Δt = ∞ after the tolerance is met, to bring the residual to round-off.
+POLISH_STEPS = 2
+#: GMRES tolerance of the polishing steps.
+POLISH_RTOL = 1e-12
+#: Largest number of GMRES iterations per Newton step.
+MAX_KRYLOV_ITERATIONS = 400
+#: A reused preconditioner is refactorised once GMRES needs more iterations than this.
+REFACTOR_ITERATIONS = 30
+
+
+class ConvergenceError(FloatingPointError):
+    """Newton's method did not reach the requested residual."""
+
+
+@dataclass
+class NewtonReport:
+    """How a Newton solve went.
+
+    Attributes
+    ----------
+    iterations : int
+        Accepted Newton steps.
+    rejected : int
+        Steps retried with a shorter pseudo-time step (they would have made φ < 0).
+    residual : float
+        Final ``Σ|residual − λV| / Σ gross exchange`` (dimensionless).
+    krylov_iterations : int
+        GMRES iterations over all steps.
+    wall_time : float
+        s.
+    history : list of dict
+        Per accepted step: pseudo-time step ``dt`` (s), ``residual``, ``krylov`` iterations, step ``fraction``.
+    """
+
+    iterations: int = 0
+    rejected: int = 0
+    residual: float = np.inf
+    krylov_iterations: int = 0
+    wall_time: float = 0.0
+    history: list[dict[str, float]] = field(default_factory=list)
+
+
+class MixtureNewton:
+    """Newton steps on one exchange, with the class factorisers reused between steps.
+
+    Parameters
+    ----------
+    exchange : MixtureExchange
+    inventories : ndarray, shape (N,)
+        Target class inventories ``Σ_i V_i φ_{k,i}``, m².
+
+    Notes
+    -----
+    The factorised preconditioner is kept between steps, also when Δt changes,
+    until GMRES needs more than :data:`REFACTOR_ITERATIONS` iterations: the
+    own-class operators change slowly once the mixture has segregated, and a
+    factorisation costs as much as tens of GMRES iterations.
+    """
+
+    def __init__(self, exchange: MixtureExchange, inventories: np.ndarray) -> None:
+        self.exchange = exchange
+        self.inventories = np.asarray(inventories, dtype=float)
+        self._matrices = ClassMatrices(exchange.geometry)
+        self._factorisers = [OrderedLU() for _ in range(exchange.n_classes)]
+        self._preconditioner: ClassPreconditioner | None = None
+        self._last_iterations = 0
+        self.factorisations = 0
+
+    def inventory_excess(self, phi: np.ndarray) -> np.ndarray:
+        """``I_k(φ) − I_k^target`` per class, m²."""
+        return phi @ self.exchange.geometry.volume - self.inventories
+
+    def _refactorise(self, state: ExchangeState, inverse_step: float) -> ClassPreconditioner:
+        self._preconditioner = ClassPreconditioner(self._matrices, state, inverse_step, self._factorisers)
+        self.factorisations += 1
+        return self._preconditioner
+
+    def _reusable(self) -> ClassPreconditioner | None:
+        if self._last_iterations > REFACTOR_ITERATIONS:
+            return None
+        return self._preconditioner
+
+    def update(
+        self, state: ExchangeState, equations: np.ndarray, inverse_step: float, rtol: float
+    ) -> tuple[np.ndarray, np.ndarray, int]:
+        """Newton update ``(δ, δλ)`` for the cell equations (N, n_cells, m²/s) and its GMRES iterations.
+
+        ``equations`` are the residuals of the equations being solved, including
+        the multiplier term ``−λ V``. If a reused preconditioner lets GMRES fail,
+        it is refactorised and the solve repeated.
+        """
+        excess = -self.inventory_excess(state.phi)
+        reused = self._reusable()
+        system = NewtonSystem(self.exchange, state, inverse_step, reused or self._refactorise(state, inverse_step))
+        delta, multipliers, report = system.solve(-equations, excess, rtol, MAX_KRYLOV_ITERATIONS)
+        total = report.iterations
+        if reused is not None and not report.converged:
+            system = NewtonSystem(self.exchange, state, inverse_step, self._refactorise(state, inverse_step))
+            delta, multipliers, report = system.solve(-equations, excess, rtol, MAX_KRYLOV_ITERATIONS)
+            total += report.iterations
+        self._last_iterations = report.iterations
+        return delta, multipliers, total
+
+
+@dataclass(eq=False)
+class Iterate:
+    """A Newton iterate: the exchange of a state φ and the inventory multipliers λ (1/s, shape (N,))."""
+
+    state: ExchangeState
+    multipliers: np.ndarray
+
+    @property
+    def phi(self) -> np.ndarray:
+        """Volume fractions (N, n_cells)."""
+        return self.state.phi
+
+    def equations(self, volume: np.ndarray) -> np.ndarray:
+        """Steady equations ``residual − λ V`` (N, n_cells), m²/s."""
+        return self.state.residual - self.multipliers[:, None] * volume
+
+    def relative_residual(self, volume: np.ndarray) -> float:
+        """``Σ|residual − λV| / Σ gross exchange`` (dimensionless)."""
+        return float(np.abs(self.equations(volume)).sum() / self.state.gross.sum())
+
+    def stepped(
+        self, exchange: MixtureExchange, delta: np.ndarray, multipliers: np.ndarray, fraction: float
+    ) -> Iterate:
+        """The iterate after the fraction ``fraction`` of the step ``(δ, δλ)``."""
+        state = exchange.evaluate(self.phi + fraction * delta, self.state.drift)
+        return Iterate(state, self.multipliers + fraction * multipliers)
+
+
+def step_fraction(phi: np.ndarray, delta: np.ndarray) -> float:
+    """Fraction θ of the step δ to take: 1 if ``φ + δ ≥ 0``, else 90 % of the largest admissible θ."""
+    falling = delta < 0
+    if not np.any(phi[falling] + delta[falling] < 0):
+        return 1.0
+    return 0.9 * float(np.min(phi[falling] / -delta[falling]))
+
+
+def forcing_term(residual: float) -> float:
+    """GMRES tolerance of a Newton step: loose far from the solution, tight near it."""
+    return float(min(1e-2, max(1e-11, residual)))
+
+
+def _polish(newton: MixtureNewton, iterate: Iterate, residual: float, report: NewtonReport) -> tuple[Iterate, float]:
+    """Up to :data:`POLISH_STEPS` plain Newton steps, while they stay non-negative and reduce the residual.
+
+    Near round-off the residual no longer measures the error in the direction
+    ``Σ_k φ_k`` (a slowly mixing bulk tracer), so the iteration is carried one
+    or two quadratic steps past the tolerance.
+    """
+    volume = newton.exchange.geometry.volume
+    for _ in range(POLISH_STEPS):
+        delta, multipliers, krylov = newton.update(iterate.state, iterate.equations(volume), 0.0, POLISH_RTOL)
+        report.krylov_iterations += krylov
+        if step_fraction(iterate.phi, delta) < 1.0:
+            break
+        polished = iterate.stepped(newton.exchange, delta, multipliers, 1.0)
+        polished_residual = polished.relative_residual(volume)
+        if polished_residual > 2.0 * residual:
+            break
+        report.iterations += 1
+        report.history.append({"dt": np.inf, "residual": polished_residual, "krylov": krylov, "fraction": 1.0})
+        improvement = polished_residual / residual if residual > 0 else 1.0
+        iterate, residual = polished, polished_residual
+        if improvement > 0.5:
+            break
+    return iterate, residual
+
+
+def steady_newton(
+    newton: MixtureNewton,
+    phi: np.ndarray,
+    *,
+    initial_step: float,
+    tol: float,
+    max_iterations: int,
+    progress: bool = False,
+) -> tuple[Iterate, NewtonReport]:
+    """Pseudo-transient Newton iteration from ``phi`` (N, n_cells) to the steady state.
+
+    Returns
+    -------
+    iterate : Iterate
+        The steady state, its exchange and inventory multipliers.
+    report : NewtonReport
+
+    Raises
+    ------
+    ConvergenceError
+        If ``tol`` is not reached in ``max_iterations`` steps.
+    """
+    exchange = newton.exchange
+    volume = exchange.geometry.volume
+    report = NewtonReport()
+    start = time.perf_counter()
+    iterate = Iterate(exchange.evaluate(phi), np.zeros(exchange.n_classes))
+    residual = iterate.relative_residual(volume)
+    step = float(initial_step)
+    bar = tqdm(total=max_iterations, disable=not progress, desc="steady mixture (Newton)", unit="step")
+    try:
+        while residual > tol:
+            if report.iterations >= max_iterations:
+                raise ConvergenceError(
+                    f"the steady mixture did not converge in {max_iterations} Newton steps "
+                    f"(relative residual {residual:.2e} > {tol:.0e})"
+                )
+            inverse_step = 0.0 if step > INFINITE_STEP else 1.0 / step
+            delta, multipliers, krylov = newton.update(
+                iterate.state, iterate.equations(volume), inverse_step, forcing_term(residual)
+            )
+            report.krylov_iterations += krylov
+            fraction = step_fraction(iterate.phi, delta)
+            if fraction < MIN_STEP_FRACTION:
+                report.rejected += 1
+                if report.rejected > max_iterations:
+                    raise ConvergenceError(
+                        f"the steady mixture iteration stalled: {report.rejected} steps would have made φ < 0"
+                    )
+                step /= 4.0
+                continue
+            new = iterate.stepped(exchange, delta, multipliers, fraction)
+            new_residual = new.relative_residual(volume)
+            report.iterations += 1
+            report.history.append({"dt": step, "residual": new_residual, "krylov": krylov, "fraction": fraction})
+            growth = np.clip(residual / new_residual if new_residual > 0 else STEP_GROWTH[1], *STEP_GROWTH)
+            step *= float(growth) if fraction == 1.0 else 1.0
+            iterate, residual = new, new_residual
+            bar.update(1)
+            bar.set_postfix(residual=f"{residual:.1e}", dt=f"{step:.1e}s")
+        iterate, residual = _polish(newton, iterate, residual, report)
+    finally:
+        bar.close()
+    report.residual = residual
+    report.wall_time = time.perf_counter() - start
+    return iterate, report

@@ -1,0 +1,150 @@
+"""Result containers of the mixture solvers: volume fractions φ(x, z, s) and their diagnostics."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from dataclasses import field as dataclass_field
+from typing import Any
+
+import numpy as np
+
+from popbal.fields.kinematic import KinematicField
+from popbal.mixture.size_classes import SizeClasses, harmonic_mean_size, mean_size
+
+
+@dataclass(frozen=True)
+class MixtureParameters:
+    """Model parameters of a mixture run: drag rate c (1/s), correlation time τ (s), diffusion option."""
+
+    c: float
+    tau: float
+    diffusion: str
+
+
+@dataclass(eq=False)
+class MixtureComposition:
+    """Volume fractions of every size class on the grid of a field.
+
+    Attributes
+    ----------
+    field : KinematicField
+    classes : SizeClasses
+        Sizes and bed-wide volume fractions.
+    params : MixtureParameters
+    phi : ndarray, shape (nx, nz, N)
+        Volume fractions, zero in inactive cells.
+    initial_inventories : ndarray, shape (N,)
+        ``∫ φ_k dA`` of the initial composition, m².
+    """
+
+    field: KinematicField
+    classes: SizeClasses
+    params: MixtureParameters
+    phi: np.ndarray
+    initial_inventories: np.ndarray
+
+    @property
+    def sizes(self) -> np.ndarray:
+        """Class sizes s_k, shape (N,)."""
+        return self.classes.sizes
+
+    def _active_map(self, values: np.ndarray) -> np.ndarray:
+        out = np.full(self.field.shape, np.nan)
+        out[self.field.mask] = values
+        return out
+
+    @property
+    def mean_size(self) -> np.ndarray:
+        """Local mean size ``Σ_k φ_k s_k``, shape (nx, nz), NaN outside the bed."""
+        return self._active_map(mean_size(self.phi[self.field.mask], self.sizes))
+
+    @property
+    def harmonic_mean_size(self) -> np.ndarray:
+        """Local harmonic mean size ``1 / Σ_k φ_k/s_k``, shape (nx, nz), NaN outside the bed."""
+        return self._active_map(harmonic_mean_size(self.phi[self.field.mask], self.sizes))
+
+    @property
+    def inventories(self) -> np.ndarray:
+        """``∫ φ_k dA`` per class, m², shape (N,)."""
+        return np.einsum("ijk,ij->k", self.phi, self.field.grid.cell_area * self.field.mask)
+
+    @property
+    def inventory_error(self) -> np.ndarray:
+        """``|∫ φ_k dA − I_k⁰| / I_k⁰`` per class (dimensionless), shape (N,)."""
+        return np.abs(self.inventories - self.initial_inventories) / self.initial_inventories
+
+    @property
+    def sum_error(self) -> float:
+        """``max |Σ_k φ_k − 1|`` over the active cells."""
+        return float(np.max(np.abs(self.phi[self.field.mask].sum(axis=-1) - 1.0)))
+
+    @property
+    def min_fraction(self) -> float:
+        """Smallest φ_k over the active cells and classes."""
+        return float(self.phi[self.field.mask].min())
+
+    def select(self, k: int) -> np.ndarray:
+        """φ of class k, shape (nx, nz)."""
+        return self.phi[..., k]
+
+    def diagnostics(self) -> dict[str, Any]:
+        """Conservation and bound checks, JSON-ready."""
+        return {
+            "inventory_error": [float(e) for e in self.inventory_error],
+            "max_inventory_error": float(self.inventory_error.max()),
+            "sum_error": self.sum_error,
+            "min_fraction": self.min_fraction,
+        }
+
+
+@dataclass(eq=False)
+class MixtureState(MixtureComposition):
+    """Steady mixture found by :func:`popbal.steady_mixture`.
+
+    Attributes
+    ----------
+    residual : float
+        ``Σ|net outflow| / Σ gross exchange`` of the returned state (dimensionless).
+    iterations : int
+        Accepted Newton steps.
+    info : dict
+        Solver diagnostics: rejected steps, GMRES iterations, wall time, history.
+    """
+
+    residual: float = np.nan
+    iterations: int = 0
+    info: dict[str, Any] = dataclass_field(default_factory=dict)
+
+
+@dataclass(eq=False)
+class MixtureEvolution(MixtureComposition):
+    """Mixture over time, from :func:`popbal.evolve_mixture`; :attr:`phi` is the final state.
+
+    Attributes
+    ----------
+    times : ndarray, shape (nt,)
+        Snapshot times, s.
+    snapshots : ndarray, shape (nt, nx, nz, N)
+        φ at each snapshot.
+    info : dict
+        Step size, number of steps, Newton iterations, wall time.
+    """
+
+    times: np.ndarray = dataclass_field(default_factory=lambda: np.zeros(0))
+    snapshots: np.ndarray = dataclass_field(default_factory=lambda: np.zeros((0, 0, 0, 0)))
+    info: dict[str, Any] = dataclass_field(default_factory=dict)
+
+    def at(self, index: int) -> MixtureComposition:
+        """The composition of snapshot ``index``."""
+        return MixtureComposition(
+            self.field, self.classes, self.params, self.snapshots[index], self.initial_inventories
+        )
+
+    def worst_over_time(self) -> dict[str, float]:
+        """Largest inventory and sum errors and smallest fraction over all snapshots."""
+        states = [self.at(i) for i in range(len(self.times))]
+        return {
+            "max_inventory_error": float(max(s.inventory_error.max() for s in states)),
+            "sum_error": float(max(s.sum_error for s in states)),
+            "min_fraction": float(min(s.min_fraction for s in states)),
+        }

@@ -1,0 +1,172 @@
+"""Implicit (backward Euler) time stepping of a polydisperse mixture."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from popbal.checks import require_positive
+from popbal.closures import DEFAULT_CORRELATION_TIME, DEFAULT_DRAG_RATE
+from popbal.fields.kinematic import KinematicField
+from popbal.mixture.arguments import initial_composition, mixture_parameters
+from popbal.mixture.exchange import Diffusion, MixtureExchange
+from popbal.mixture.geometry import MixtureGeometry
+from popbal.mixture.newton import (
+    MIN_STEP_FRACTION,
+    ConvergenceError,
+    Iterate,
+    MixtureNewton,
+    forcing_term,
+    step_fraction,
+)
+from popbal.mixture.results import MixtureEvolution
+from popbal.mixture.size_classes import SizeClasses
+from popbal.solvers.arguments import require_field
+
+#: Default implicit step, s (as for the intruder).
+DEFAULT_TIME_STEP = 0.05
+#: Newton iterations allowed per implicit step before the step is halved.
+MAX_NEWTON_ITERATIONS = 12
+#: Largest number of successive halvings of one step.
+MAX_HALVINGS = 10
+#: A time step is accepted after a full Newton update no larger than this (in φ): the
+#: next error is then quadratically smaller, at round-off.
+UPDATE_TOLERANCE = 1e-9
+
+
+class _Stepper:
+    """Backward-Euler steps of one mixture, with step halving when Newton fails."""
+
+    def __init__(self, newton: MixtureNewton) -> None:
+        self.newton = newton
+        self.exchange: MixtureExchange = newton.exchange
+        self.volume = self.exchange.geometry.volume
+        self.newton_iterations = 0
+        self.halvings = 0
+
+    def _implicit_step(self, iterate: Iterate, dt: float) -> Iterate | None:
+        """Solve ``V (φ − φⁿ)/Δt + residual(φ) − λV = 0`` with exact inventories, by Newton from φⁿ.
+
+        The step is accepted after a full Newton update smaller than
+        :data:`UPDATE_TOLERANCE`. Returns ``None`` if Newton fails (too many
+        iterations, or a step that would make φ negative).
+        """
+        inverse_step = 1.0 / dt
+        previous = iterate.phi
+        current = iterate
+        for _ in range(MAX_NEWTON_ITERATIONS):
+            equations = self.volume * (current.phi - previous) * inverse_step + current.equations(self.volume)
+            scale = current.state.gross.sum() + inverse_step * float(np.sum(self.volume * current.phi))
+            relative = float(np.abs(equations).sum()) / scale
+            delta, multipliers, _ = self.newton.update(current.state, equations, inverse_step, forcing_term(relative))
+            self.newton_iterations += 1
+            fraction = step_fraction(current.phi, delta)
+            if fraction < MIN_STEP_FRACTION:
+                return None
+            current = current.stepped(self.exchange, delta, multipliers, fraction)
+            if fraction == 1.0 and float(np.abs(delta).max()) <= UPDATE_TOLERANCE:
+                return current
+        return None
+
+    def advance(self, iterate: Iterate, dt: float, depth: int = 0) -> Iterate:
+        """Iterate after ``dt`` (s): one implicit step, or two half steps if Newton fails."""
+        new = self._implicit_step(iterate, dt)
+        if new is not None:
+            return new
+        if depth >= MAX_HALVINGS:
+            raise ConvergenceError(f"the implicit step did not converge even at Δt = {dt:.2e} s")
+        self.halvings += 1
+        return self.advance(self.advance(iterate, dt / 2, depth + 1), dt / 2, depth + 1)
+
+
+def evolve_mixture(
+    field: KinematicField,
+    sizes: SizeClasses | Sequence[float] | np.ndarray,
+    fractions: Sequence[float] | np.ndarray | None,
+    t_end: float,
+    *,
+    dt: float = DEFAULT_TIME_STEP,
+    c: float = DEFAULT_DRAG_RATE,
+    tau: float = DEFAULT_CORRELATION_TIME,
+    diffusion: Diffusion = "class",
+    n_snapshots: int = 11,
+    progress: bool = False,
+) -> MixtureEvolution:
+    """Advance a mixture from a well-mixed bed or a given φ to ``t_end``, by backward Euler.
+
+    Every step solves the nonlinear implicit equations by Newton's method
+    (analytic Jacobian, GMRES with the class-block preconditioner, which is
+    reused while it stays effective). The class inventories are those of the
+    initial state and are imposed exactly; ``Σ_k φ_k = 1`` is kept because the
+    classes add up to the bulk flux on every face; a Newton step that would
+    make φ negative is shortened, and a time step whose Newton iteration fails
+    is halved. First order in Δt.
+
+    Parameters
+    ----------
+    field : KinematicField
+    sizes : SizeClasses or sequence of float
+        Size classes, or explicit sizes (> 0).
+    fractions : sequence of float, ndarray of shape (nx, nz, N), or None
+        Bed fractions of explicit sizes (well-mixed start), or an initial state φ
+        (non-negative, ``Σ_k φ_k = 1`` to 1e-12 in every active cell); ``None`` with SizeClasses.
+    t_end : float
+        Duration, s (> 0).
+    dt : float
+        Step, s; shortened so that a whole number of steps reaches ``t_end``.
+    c, tau, diffusion
+        As in :func:`popbal.steady_mixture`.
+    n_snapshots : int
+        Stored, equally spaced snapshots (≥ 2, including t = 0 and ``t_end``).
+    progress : bool
+        Show a tqdm progress bar of the time steps.
+
+    Returns
+    -------
+    MixtureEvolution
+    """
+    field = require_field(field)
+    t_end = require_positive("t_end", t_end)
+    dt = require_positive("dt", dt)
+    if int(n_snapshots) < 2:
+        raise ValueError(f"n_snapshots must be ≥ 2, got {n_snapshots!r}")
+    params = mixture_parameters(c, tau, diffusion)
+    geometry = MixtureGeometry.from_field(field)
+    classes, phi = initial_composition(geometry, sizes, fractions)
+    exchange = MixtureExchange(geometry, classes.sizes, params.c, params.tau, params.diffusion)  # type: ignore[arg-type]
+    inventories = phi @ geometry.volume
+    newton = MixtureNewton(exchange, inventories)
+    stepper = _Stepper(newton)
+
+    n_steps = max(1, int(np.ceil(t_end / dt - 1e-9)))
+    step = t_end / n_steps
+    snapshot_steps = np.unique(np.linspace(0, n_steps, int(n_snapshots)).round().astype(int))
+    start = time.perf_counter()
+    iterate = Iterate(exchange.evaluate(phi), np.zeros(exchange.n_classes))
+    snapshots = [geometry.to_grid(iterate.phi)]
+    for n in tqdm(range(1, n_steps + 1), disable=not progress, desc="evolve mixture (implicit)", unit="step"):
+        iterate = stepper.advance(iterate, step)
+        if n in snapshot_steps:
+            snapshots.append(geometry.to_grid(iterate.phi))
+    return MixtureEvolution(
+        field=field,
+        classes=classes,
+        params=params,
+        phi=snapshots[-1],
+        initial_inventories=inventories,
+        times=snapshot_steps * step,
+        snapshots=np.array(snapshots),
+        info={
+            "method": "backward Euler, Newton with GMRES",
+            "dt": step,
+            "n_steps": n_steps,
+            "newton_iterations": stepper.newton_iterations,
+            "halvings": stepper.halvings,
+            "factorisations": newton.factorisations,
+            "inventory_multipliers": iterate.multipliers.tolist(),
+            "wall_time": time.perf_counter() - start,
+        },
+    )

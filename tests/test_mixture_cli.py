@@ -1,0 +1,68 @@
+"""``popbal mixture``: outputs of steady and transient runs, and input errors."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+import popbal.cli
+from popbal.commands import mixture
+from popbal.io import read_grid_vtu
+
+
+@pytest.fixture(autouse=True)
+def _mixture_command(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Register ``popbal mixture`` for these tests if the command list does not have it yet."""
+    if mixture not in popbal.cli.COMMANDS:
+        monkeypatch.setattr(popbal.cli, "COMMANDS", (*popbal.cli.COMMANDS, mixture))
+
+
+def test_steady_mixture_writes_maps_vtk_and_summary(tmp_path, capsys) -> None:
+    out = tmp_path / "run"
+    argv = ["mixture", "--sizes", "1,2", "--fractions", "0.5,0.5", "--grid", "62x12", "--out", str(out)]
+    assert popbal.cli.main(argv) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert [entry["size"] for entry in summary["classes"]] == [1.0, 2.0]
+    assert summary["max_inventory_error"] < 1e-12 and summary["sum_error"] < 1e-12 and summary["min_fraction"] > 0
+    assert summary["solver"]["residual"] < 1e-13 and summary["solver"]["newton_iterations"] > 0
+    assert summary["configuration"]["diffusion"] == "class" and "numpy" in summary["versions"]
+    x_edges, z_edges, cells, _ = read_grid_vtu(out / summary["files"]["vtk"])
+    assert {"phi_0", "phi_1", "mean_size", "harmonic_mean_size"} <= set(cells)
+    area = np.outer(np.diff(x_edges), np.diff(z_edges))
+    assert np.sum(cells["phi_1"] * area) == pytest.approx(0.5 * area.sum(), rel=1e-12)
+    np.testing.assert_allclose(cells["mean_size"], cells["phi_0"] + 2 * cells["phi_1"], rtol=1e-14)
+    for name in ("mean_size_figure", "classes_figure"):
+        assert (out / summary["files"][name]).stat().st_size > 10_000
+    printed = capsys.readouterr()
+    assert "2 classes (explicit), steady state" in printed.out and "steady mixture (Newton)" in printed.err
+
+
+def test_transient_lognormal_mixture(tmp_path, capsys) -> None:
+    out = tmp_path / "evolve"
+    argv = ["mixture", "--lognormal", "1,0.3,4", "--grid", "31x6", "--t-end", "2", "--dt", "0.5", "--out", str(out)]
+    assert popbal.cli.main(argv) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert len(summary["classes"]) == 4
+    assert summary["solver"]["n_steps"] == 4 and summary["solver"]["sum_error"] < 1e-12
+    assert "evolve mixture (implicit)" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--sizes", "1,2"], "--sizes needs --fractions"),
+        (["--sizes", "1,2", "--fractions", "0.7,0.7"], "fractions must sum to 1, got 1.4"),
+        (["--sizes", "1,-2", "--fractions", "0.5,0.5"], "every size must be a finite number > 0"),
+        (["--lognormal", "1,0.3,4", "--fractions", "1"], "--fractions applies only to --sizes"),
+        (["--lognormal", "1,0.3"], "expected A,B,N with N a positive integer"),
+        (["--sizes", "1,2", "--fractions", "0.5,0.5", "--diffusion", "fick"], "invalid choice: 'fick'"),
+        (["--uniform", "2,1,3"], "needs low < high"),
+    ],
+)
+def test_bad_mixture_arguments_exit_with_a_named_error(argv, message, capsys, tmp_path) -> None:
+    with pytest.raises(SystemExit) as exit_info:
+        popbal.cli.main(["mixture", *argv, "--grid", "8x4", "--out", str(tmp_path)])
+    assert exit_info.value.code == 2
+    assert message in capsys.readouterr().err
