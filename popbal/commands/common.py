@@ -34,6 +34,14 @@ def ratio_list(text: str) -> list[float]:
     return values
 
 
+def add_ratio_argument(parser: argparse.ArgumentParser) -> None:
+    """``--ratio R[,R...]``: intruder sizes s/s̄, the paper's five by default."""
+    parser.add_argument(
+        "--ratio", type=ratio_list, default=list(PAPER_SIZE_RATIOS), metavar="R[,R...]",
+        help="intruder sizes s/s̄ (default: the paper's 4.9,3.4,2.1,1.6,1.2)",
+    )
+
+
 def add_field_arguments(parser: argparse.ArgumentParser) -> None:
     """``--grid`` / ``--field`` choose the kinematics (default: the stored default field)."""
     group = parser.add_mutually_exclusive_group()

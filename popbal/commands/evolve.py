@@ -6,12 +6,11 @@ import argparse
 from pathlib import Path
 
 from popbal.commands.common import (
-    PAPER_SIZE_RATIOS,
     add_field_arguments,
     add_model_arguments,
+    add_ratio_argument,
     load_kinematics,
     model_configuration,
-    ratio_list,
 )
 from popbal.io.intruder_outputs import write_intruder_outputs
 from popbal.io.metadata import run_metadata
@@ -23,10 +22,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser("evolve", help="intruder densities after t_end of flow from a uniform start")
     parser.add_argument("--t-end", type=float, default=100.0, help="duration of flow, s (default %(default)s)")
     parser.add_argument("--dt", type=float, default=DEFAULT_TIME_STEP, help="implicit step, s (default %(default)s)")
-    parser.add_argument(
-        "--ratio", type=ratio_list, default=list(PAPER_SIZE_RATIOS), metavar="R[,R...]",
-        help="intruder sizes s/s̄ (default: the paper's five)",
-    )
+    add_ratio_argument(parser)
     add_field_arguments(parser)
     add_model_arguments(parser)
     parser.add_argument("--out", type=Path, default=Path("popbal-evolve"), help="output directory (default %(default)s)")

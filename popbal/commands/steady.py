@@ -6,12 +6,11 @@ import argparse
 from pathlib import Path
 
 from popbal.commands.common import (
-    PAPER_SIZE_RATIOS,
     add_field_arguments,
     add_model_arguments,
+    add_ratio_argument,
     load_kinematics,
     model_configuration,
-    ratio_list,
 )
 from popbal.io.intruder_outputs import write_intruder_outputs
 from popbal.io.metadata import run_metadata
@@ -21,10 +20,7 @@ from popbal.solvers.steady import steady_intruder
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser("steady", help="steady intruder densities by a direct sparse solve")
-    parser.add_argument(
-        "--ratio", type=ratio_list, default=list(PAPER_SIZE_RATIOS), metavar="R[,R...]",
-        help="intruder sizes s/s̄ (default: the paper's 4.9,3.4,2.1,1.6,1.2)",
-    )
+    add_ratio_argument(parser)
     add_field_arguments(parser)
     add_model_arguments(parser)
     parser.add_argument("--out", type=Path, default=Path("popbal-steady"), help="output directory (default %(default)s)")

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from popbal.closures import CLOSURES, DEFAULT_CORRELATION_TIME, DEFAULT_DRAG_RATE
-from popbal.commands.common import PAPER_SIZE_RATIOS, add_field_arguments, load_kinematics, ratio_list
+from popbal.commands.common import add_field_arguments, add_ratio_argument, load_kinematics
 
 
 def value_list(text: str) -> list[float]:
@@ -30,10 +30,7 @@ def value_list(text: str) -> list[float]:
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser("sweep", help="steady densities over size ratios × c × τ on a Dask cluster")
-    parser.add_argument(
-        "--ratio", type=ratio_list, default=list(PAPER_SIZE_RATIOS), metavar="R[,R...]",
-        help="intruder sizes s/s̄ (default: the paper's 4.9,3.4,2.1,1.6,1.2)",
-    )
+    add_ratio_argument(parser)
     parser.add_argument(
         "--c", type=value_list, default=[DEFAULT_DRAG_RATE], metavar="LIST",
         help=f"drag rates c, 1/s: A,B,... or START:STOP:N log-spaced (default {DEFAULT_DRAG_RATE:g})",
