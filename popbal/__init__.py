@@ -25,6 +25,7 @@ from popbal.fields import (
 )
 from popbal.fitting import DragRateFit, Observations, fit_drag_rate, load_observations
 from popbal.io import load_field, save_field
+from popbal.lagrangian import FTLEField, LagrangianIntruder, ftle, lagrangian_intruder
 from popbal.mixture import (
     MixtureEvolution,
     MixturePDE,
@@ -47,6 +48,10 @@ except PackageNotFoundError:  # running from a source tree that is not installed
     __version__ = "0.0.0+unknown"
 
 __all__ = [
+    "FTLEField",
+    "LagrangianIntruder",
+    "ftle",
+    "lagrangian_intruder",
     "MixtureEvolution",
     "MixturePDE",
     "MixtureState",

@@ -1,11 +1,13 @@
 """One benchmark table: popbal against the paper's markers and against a py-pde expression PDE.
 
-Run: ``python validation/bench_anchors.py`` (about 10 minutes on 2 cores). Writes
+Run: ``python validation/bench_anchors.py`` (about 10 minutes on 2 cores; ``OPENBLAS_NUM_THREADS=1``
+is set, as the other benchmarks do). Writes
 ``validation/results/benchmarks.md``. Every time and ratio is measured in this run.
 
 (i)   steady_intruder versus lagrangian_intruder (200 000 markers, 100 s, the consistent
-      scheme that matches the fick closure), both scored by their L1 distance to a
-      reference steady state on a twice finer grid, aggregated to 248 × 50;
+      scheme that matches the fick closure, τ = 0.05 s), both scored by their L1 distance
+      to the 992 × 200 steady state on 62 × 10 bins; popbal is timed on the coarsest grid
+      that is at least as accurate as the markers;
 (ii)  steady_intruder versus the same equation as a py-pde expression PDE with adaptive
       explicit Euler, run for a wall-time budget; its time to steady state is
       extrapolated from its speed (flow seconds per wall second) and the flow time a
@@ -19,17 +21,30 @@ from __future__ import annotations
 
 import argparse
 import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
 import time
 from pathlib import Path
 
-import numpy as np
+import numpy as np  # noqa: E402
 
-from popbal import IntruderPDE, SegregationParameters, evolve_intruder, perpetual_avalanche, steady_intruder
-from popbal.io.atomic import write_text_atomic
-from popbal.statistics import l1_distance
+from popbal import (  # noqa: E402
+    IntruderDensity,
+    IntruderPDE,
+    SegregationParameters,
+    evolve_intruder,
+    perpetual_avalanche,
+    steady_intruder,
+)
+from popbal.io.atomic import write_text_atomic  # noqa: E402
+from popbal.statistics import l1_distance  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / "results"
 RATIO = 3.4
+#: Correlation time of the marker comparison, s, and its scoring bins (as in bench_lagrangian.py).
+MARKER_TAU = 0.05
+BINS = (62, 10)
 
 
 def timed(function, *args, **kwargs):
@@ -50,26 +65,40 @@ def row(name: str, wall: float, l1: float | str, mass_error: float, minimum: flo
 
 
 def anchor_markers(n_markers: int, dt: float) -> tuple[list[dict], float]:
-    """(i): popbal steady state against the marker method at 248 × 50."""
+    """(i): popbal steady state against the marker method, scored on 62 × 10 bins.
+
+    At τ = 1 ms the Eulerian density is not grid-converged (validation/results/
+    convergence.md), so this comparison uses τ = 0.05 s, where it is; the reference is
+    the 992 × 200 steady state.
+    """
     from popbal import lagrangian_intruder
+    from popbal.lagrangian.comparison import bin_probabilities, marker_l1
+
+    reference_field = perpetual_avalanche((992, 200))
+    reference = bin_probabilities(reference_field.grid, steady_intruder(reference_field, RATIO, tau=MARKER_TAU).density, BINS)
+
+    def eulerian_l1(shape: tuple[int, int]) -> tuple[float, float, IntruderDensity]:
+        field = perpetual_avalanche(shape)
+        steady_intruder(field, RATIO, tau=MARKER_TAU)  # warm-up (imports, caches)
+        result, wall = timed(steady_intruder, field, RATIO, tau=MARKER_TAU)
+        return float(np.abs(bin_probabilities(field.grid, result.density, BINS) - reference).sum()), wall, result
 
     field = perpetual_avalanche((248, 50))
-    reference = aggregate(steady_intruder(perpetual_avalanche((496, 100)), RATIO).density, 2)
-    steady_intruder(field, RATIO)  # warm-up (imports, caches)
-    popbal_result, popbal_wall = timed(steady_intruder, field, RATIO)
-    lagrangian_intruder(field, RATIO, n_markers=1000, t_end=1.0, dt=dt, scheme="consistent", seed=1)  # JIT warm-up
+    lagrangian_intruder(field, RATIO, n_markers=1000, t_end=1.0, dt=dt, tau=MARKER_TAU, scheme="consistent", seed=1)
     markers, marker_wall = timed(
-        lagrangian_intruder, field, RATIO, n_markers=n_markers, t_end=100.0, dt=dt, scheme="consistent", seed=0
+        lagrangian_intruder, field, RATIO, n_markers=n_markers, t_end=100.0, dt=dt, tau=MARKER_TAU,
+        scheme="consistent", seed=0,
     )
-    histogram = markers.histogram(field.grid.x_edges, field.grid.z_edges)
-    popbal_l1 = l1_distance(field.grid, popbal_result.density, reference)
-    marker_l1 = l1_distance(field.grid, histogram, reference)
-    rows = [
-        row("popbal steady_intruder, 248×50", popbal_wall, popbal_l1, abs(popbal_result.total_probability()[0] - 1), popbal_result.density.min()),
-        row(f"markers ({n_markers:,}, 100 s, Δt = {dt:g} s, consistent), 248×50", marker_wall, marker_l1, 0.0, histogram.min(), "histogram"),
-    ]
-    ratio = marker_wall / popbal_wall if popbal_l1 <= marker_l1 else float("nan")
-    return rows, ratio
+    marker_error = marker_l1(markers, reference_field.grid, steady_intruder(reference_field, RATIO, tau=MARKER_TAU).density, BINS)
+    rows = [row(f"markers ({n_markers:,}, 100 s, Δt = {dt:g} s, consistent)", marker_wall, marker_error, 0.0, 0.0, "histogram")]
+    # the coarsest Eulerian grid at least as accurate as the markers
+    for shape in ((124, 25), (248, 50), (496, 100)):
+        error, wall, result = eulerian_l1(shape)
+        rows.append(row(f"popbal steady_intruder, {shape[0]}×{shape[1]}", wall, error,
+                        abs(result.total_probability()[0] - 1), result.density.min()))
+        if error <= marker_error:
+            return rows, marker_wall / wall
+    return rows, float("nan")
 
 
 def anchor_pypde_expression(budget: float) -> tuple[list[dict], float, float]:
@@ -153,7 +182,10 @@ def main() -> None:
     ]
     marker_rows, marker_ratio = anchor_markers(args.markers, args.marker_dt)
     print(*format_rows(marker_rows), sep="\n")
-    lines += ["## (i) steady_intruder versus the paper's marker method", "", *format_rows(marker_rows), "",
+    lines += ["## (i) steady_intruder versus the paper's marker method", "",
+              f"τ = {MARKER_TAU} s (at 1 ms the Eulerian density is not grid-converged; see convergence.md); "
+              f"L1 on {BINS[0]} × {BINS[1]} bins against the 992 × 200 steady state.", "",
+              *format_rows(marker_rows), "",
               f"Speed-up at equal or better L1 accuracy: **{marker_ratio:,.0f}×**.", ""]
     expr_rows, expr_ratio, expr_lower = anchor_pypde_expression(args.pypde_budget)
     print(*format_rows(expr_rows), sep="\n")

@@ -1,0 +1,82 @@
+"""``popbal lagrangian``: intruder histograms from random-walking markers (the paper's method)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from popbal.closures import DEFAULT_DRAG_RATE
+from popbal.commands.common import (
+    add_field_arguments,
+    add_ratio_argument,
+    load_kinematics,
+)
+from popbal.io.intruder_outputs import write_intruder_outputs
+from popbal.io.metadata import run_metadata
+from popbal.lagrangian.markers import SCHEMES, lagrangian_intruder
+from popbal.operator.transport import IntruderTransport
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser("lagrangian", help="intruder histograms from random-walking markers after t_end")
+    parser.add_argument("--markers", type=int, default=200_000, help="number of markers (default %(default)s)")
+    parser.add_argument("--t-end", type=float, default=100.0, help="duration of flow, s (default %(default)s)")
+    parser.add_argument(
+        "--dt", type=float, default=None,
+        help="time step, s (default: 0.01 for consistent, 2·tau for paper)",
+    )
+    parser.add_argument(
+        "--scheme", choices=SCHEMES, default="paper",
+        help="noise scheme: paper kicks (≙ ito, tau = dt/2) or consistent (≙ fick) (default %(default)s)",
+    )
+    parser.add_argument("--seed", type=int, default=0, help="random seed ≥ 0 (default %(default)s)")
+    add_ratio_argument(parser)
+    add_field_arguments(parser)
+    parser.add_argument("--c", type=float, default=DEFAULT_DRAG_RATE, help="drag rate c, 1/s (default %(default)s)")
+    parser.add_argument(
+        "--tau", type=float, default=None,
+        help="correlation time, s (default 1e-3; for paper it sets dt = 2·tau)",
+    )
+    parser.add_argument("--out", type=Path, default=Path("popbal-lagrangian"), help="output directory (default %(default)s)")
+    parser.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    field = load_kinematics(args)
+    transport = IntruderTransport(field)
+    runs = [
+        lagrangian_intruder(
+            field, ratio, n_markers=args.markers, t_end=args.t_end, dt=args.dt, scheme=args.scheme,
+            seed=args.seed, c=args.c, tau=args.tau, progress=True,
+        )
+        for ratio in args.ratio
+    ]
+    configuration = {
+        "command": "lagrangian", "scheme": args.scheme, "n_markers": args.markers, "t_end": args.t_end,
+        "dt": runs[0].dt, "seed": args.seed, "c": args.c, "tau": runs[0].params.tau,
+        "matched_closure": runs[0].params.closure, "size_ratios": list(args.ratio),
+    }
+    summary = write_intruder_outputs(
+        args.out,
+        field,
+        args.ratio,
+        [run.histogram() for run in runs],
+        [transport.cell_drift(run.size_ratio, run.params) for run in runs],
+        [
+            {
+                "n_markers": run.n_markers, "n_steps": run.info["n_steps"], "solve_time_s": run.info["wall_time"],
+                "marker_steps_per_second": run.info["marker_steps_per_second"],
+            }
+            for run in runs
+        ],
+        run_metadata(configuration, field.metadata),
+        title=f"{args.scheme} markers after {args.t_end:g} s",
+        stem="lagrangian",
+    )
+    for entry in summary["sizes"]:
+        print(
+            f"s/s̄ = {entry['size_ratio']:<4g} peak at (x, z) = ({entry['peak_x']:.3f}, {entry['peak_z']:.3f}) m, "
+            f"{entry['mass_within_3cm']:.3f} within 3 cm, {entry['marker_steps_per_second']:.3g} marker-steps/s"
+        )
+    print(f"wrote {args.out}/summary.json, {summary['figure']} and {len(summary['sizes'])} VTU files")
+    return 0

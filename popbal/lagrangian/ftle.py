@@ -1,0 +1,217 @@
+r"""Finite-time Lyapunov exponents of the intruder drift (the paper's fig. 4).
+
+.. math::
+    \mathrm{FTLE}(X_0) = \frac{\ln \sqrt{\lambda_{\max}(C)}}{|T|}, \qquad
+    C = (\nabla_{X_0} \Phi_T)^\mathsf{T}\, \nabla_{X_0} \Phi_T
+
+where :math:`\Phi_T` is the flow map of ``v = ū + û`` over ``T`` (forward) or
+``−T`` (backward), computed with the markers' cubic interpolation and RK4,
+and its gradient is taken by finite differences between neighbouring seeds
+(central inside the seed grid, one-sided on its edges). Because ``v`` is not
+divergence-free (``∇·û ≠ 0``), ``λ_max < 1`` is possible: negative exponents
+mark regions that contract in every direction, such as the attractor of
+large intruders.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from dataclasses import field as dataclass_field
+from typing import Any, Literal, get_args
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from popbal.checks import require_choice, require_positive
+from popbal.closures import DEFAULT_DRAG_RATE, StressScaling
+from popbal.fields.grid import RectilinearGrid
+from popbal.fields.kinematic import KinematicField
+from popbal.lagrangian.kernels import flow_map
+from popbal.lagrangian.markers import PROGRESS_CHUNKS
+from popbal.lagrangian.tables import MarkerTables
+from popbal.solvers.arguments import require_field, segregation_parameters
+
+Direction = Literal["forward", "backward"]
+DIRECTIONS: tuple[str, ...] = get_args(Direction)
+
+#: The paper's integration time, s, and the default RK4 step, s.
+DEFAULT_HORIZON = 45.0
+DEFAULT_FTLE_DT = 0.01
+
+
+@dataclass(eq=False)
+class FTLEField:
+    """FTLE on a grid of seeds.
+
+    Attributes
+    ----------
+    seeds : RectilinearGrid
+        The seeds are its cell centres.
+    exponent : ndarray, shape (nx, nz)
+        FTLE, 1/s (NaN at seeds in inactive cells).
+    final_positions : ndarray, shape (nx, nz, 2)
+        Flow-map images of the seeds, m.
+    horizon : float
+        ``T``, s (> 0; see ``direction``).
+    direction : {"forward", "backward"}
+    info : dict
+        Step, number of steps, wall time.
+    """
+
+    seeds: RectilinearGrid
+    exponent: np.ndarray
+    final_positions: np.ndarray
+    horizon: float
+    direction: str
+    info: dict[str, Any] = dataclass_field(default_factory=dict)
+
+
+def cauchy_green_ftle(seeds: RectilinearGrid, images: np.ndarray, horizon: float) -> np.ndarray:
+    """``ln √λ_max(C) / |T|`` (1/s) from the flow-map images of a grid of seeds.
+
+    Parameters
+    ----------
+    seeds : RectilinearGrid
+        Seeds at its cell centres (at least 2 × 2).
+    images : ndarray, shape (nx, nz, 2)
+        ``Φ_T`` of every seed, m.
+    horizon : float
+        ``|T|``, s.
+
+    Returns
+    -------
+    ndarray, shape (nx, nz)
+        FTLE, 1/s. Where neighbouring images coincide to round-off (contraction
+        beyond float64 resolution), ``λ_max`` is capped at ``(ε |Φ|_max / h)²``,
+        ``h`` the seed spacing, so that the exponent stays finite.
+    """
+    nx, nz = seeds.shape
+    if nx < 2 or nz < 2:
+        raise ValueError(f"the FTLE needs at least 2 × 2 seeds to take differences, got {nx} × {nz}")
+    # gradient of each image component with respect to the seed coordinates (x, z)
+    dphi_dx = np.stack([np.gradient(images[..., k], seeds.x, axis=0) for k in range(2)], axis=-1)
+    dphi_dz = np.stack([np.gradient(images[..., k], seeds.z, axis=1) for k in range(2)], axis=-1)
+    c11 = np.sum(dphi_dx * dphi_dx, axis=-1)
+    c12 = np.sum(dphi_dx * dphi_dz, axis=-1)
+    c22 = np.sum(dphi_dz * dphi_dz, axis=-1)
+    half_trace = 0.5 * (c11 + c22)
+    largest = half_trace + np.sqrt(np.maximum(half_trace**2 - (c11 * c22 - c12**2), 0.0))
+    # images of neighbouring seeds closer than round-off give no information below this stretch
+    resolution = np.finfo(float).eps * np.max(np.abs(images)) / min(np.diff(seeds.x).min(), np.diff(seeds.z).min())
+    return np.log(np.sqrt(np.maximum(largest, resolution**2))) / horizon
+
+
+def seed_grid(field: KinematicField, seeds: tuple[int, int] | None) -> RectilinearGrid:
+    """Uniform grid of ``seeds = (nx, nz)`` cells over the field's box (the field's grid by default)."""
+    grid = field.grid
+    if seeds is None:
+        return grid
+    try:
+        nx, nz = (int(n) for n in seeds)
+    except (TypeError, ValueError):
+        raise ValueError(f"seeds must be a pair (nx, nz) of seed counts, got {seeds!r}") from None
+    if nx < 2 or nz < 2:
+        raise ValueError(f"seeds must be at least (2, 2), got {seeds!r}")
+    return RectilinearGrid(
+        np.linspace(grid.x_edges[0], grid.x_edges[-1], nx + 1), np.linspace(grid.z_edges[0], grid.z_edges[-1], nz + 1)
+    )
+
+
+def flow_map_ftle(
+    tables: MarkerTables,
+    seeds: RectilinearGrid,
+    horizon: float,
+    direction: Direction = "forward",
+    dt: float = DEFAULT_FTLE_DT,
+    *,
+    progress: bool = False,
+) -> FTLEField:
+    """FTLE of the drift held in ``tables`` (any velocity field on a uniform grid) at the ``seeds``.
+
+    Parameters
+    ----------
+    tables : MarkerTables
+        Drift to integrate (its diffusivity is not used).
+    seeds : RectilinearGrid
+        Seeds at its cell centres, inside the box of ``tables``.
+    horizon : float
+        ``T``, s (> 0).
+    direction : {"forward", "backward"}
+        Integrate over ``[0, T]`` or ``[0, −T]``.
+    dt : float
+        RK4 step, s; shortened so that a whole number of steps reaches ``T``.
+    progress : bool
+        Show a tqdm progress bar.
+    """
+    horizon = require_positive("T (integration time)", horizon)
+    require_choice("direction", direction, DIRECTIONS)
+    n_steps = max(1, int(np.ceil(horizon / require_positive("dt", dt) - 1e-9)))
+    step = (horizon / n_steps) * (1.0 if direction == "forward" else -1.0)
+    X, Z = np.meshgrid(seeds.x, seeds.z, indexing="ij")
+    points = np.ascontiguousarray(np.column_stack((X.ravel(), Z.ravel())))
+    start = time.perf_counter()
+    chunk = max(1, n_steps // PROGRESS_CHUNKS)
+    with tqdm(total=n_steps, disable=not progress, desc=f"FTLE {direction}", unit="step") as bar:
+        for done in range(0, n_steps, chunk):
+            count = min(chunk, n_steps - done)
+            flow_map(points, tables.table, tables.geometry, tables.mask, tables.masked, step, count)
+            bar.update(count)
+    images = points.reshape(seeds.shape + (2,))
+    return FTLEField(
+        seeds=seeds,
+        exponent=cauchy_green_ftle(seeds, images, horizon),
+        final_positions=images,
+        horizon=horizon,
+        direction=direction,
+        info={"dt": abs(step), "n_steps": n_steps, "wall_time": time.perf_counter() - start},
+    )
+
+
+def ftle(
+    field: KinematicField,
+    size_ratio: float,
+    T: float = DEFAULT_HORIZON,
+    direction: Direction = "forward",
+    seeds: tuple[int, int] | None = None,
+    dt: float = DEFAULT_FTLE_DT,
+    c: float = DEFAULT_DRAG_RATE,
+    *,
+    scaling: StressScaling | None = None,
+    progress: bool = False,
+) -> FTLEField:
+    """Finite-time Lyapunov exponent of the intruder drift ``ū + û`` (the paper's fig. 4 inset).
+
+    Parameters
+    ----------
+    field : KinematicField
+        Bulk kinematics on a uniform grid.
+    size_ratio : float
+        Intruder size s/s̄ (the paper's fig. 4 uses 3).
+    T : float
+        Integration time, s (the paper's 45 s).
+    direction : {"forward", "backward"}
+    seeds : (int, int), optional
+        Seed grid ``(nx, nz)`` over the bed; the field's cell centres by default.
+    dt : float
+        RK4 step, s.
+    c : float
+        Drag rate, 1/s.
+    scaling : StressScaling, optional
+        Kinetic-stress fraction f.
+    progress : bool
+        Show a tqdm progress bar.
+
+    Returns
+    -------
+    FTLEField
+        Exponents in 1/s; NaN at seeds in masked cells.
+    """
+    field = require_field(field)
+    params = segregation_parameters(c, 1.0, "fick", scaling)  # τ does not enter the drift
+    grid = seed_grid(field, seeds)
+    result = flow_map_ftle(MarkerTables.intruder(field, size_ratio, params), grid, T, direction, dt, progress=progress)
+    i = np.clip(np.searchsorted(field.grid.x_edges, grid.x, side="right") - 1, 0, field.shape[0] - 1)
+    j = np.clip(np.searchsorted(field.grid.z_edges, grid.z, side="right") - 1, 0, field.shape[1] - 1)
+    result.exponent = np.where(field.mask[np.ix_(i, j)], result.exponent, np.nan)
+    return result

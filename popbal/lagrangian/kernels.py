@@ -1,0 +1,208 @@
+"""Compiled marker kernels: RK4 advection, random kicks, reflecting walls and masks.
+
+Markers are advanced in blocks of :data:`BLOCK`, one block per iteration of a
+``prange`` loop. Within a block every RK4 stage is evaluated for all markers
+before the next stage, so the processor overlaps the independent,
+latency-bound interpolations of different markers. Each marker draws its noise
+from its own counter-based stream (:mod:`popbal.lagrangian.random`), so the
+result does not depend on the number of threads or on how the steps are
+split into calls. ``table`` and ``geometry`` are those of
+:class:`~popbal.lagrangian.tables.MarkerTables`.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from popbal.lagrangian.compiled import helper, parallel_kernel
+from popbal.lagrangian.interpolation import horner, horner_gradient, locate
+from popbal.lagrangian.random import NOISE_STREAM, marker_stream, normal_pair
+from popbal.lagrangian.tables import DIFFUSION, VELOCITY_X, VELOCITY_Z
+
+#: Markers advanced together by one thread.
+BLOCK = 8
+
+
+@helper
+def _cell_of(x: float, z: float, table: np.ndarray, geometry: np.ndarray) -> tuple[int, int, float, float]:  # pragma: no cover
+    """Table cell and local coordinates of the point ``(x, z)`` (m) on the corner lattice."""
+    return locate(table, (x - geometry[0]) * geometry[6], (z - geometry[1]) * geometry[7])
+
+
+@helper
+def rk4_block(
+    x: np.ndarray,
+    z: np.ndarray,
+    size: int,
+    dt: float,
+    table: np.ndarray,
+    geometry: np.ndarray,
+    out_x: np.ndarray,
+    out_z: np.ndarray,
+    sum_x: np.ndarray,
+    sum_z: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    """One classical RK4 step of ``dX/dt = v(X)`` over ``dt`` (s; < 0 runs backwards) for a block.
+
+    Reads the first ``size`` entries of ``x``, ``z`` (m) and writes the advanced
+    positions to ``out_x``, ``out_z``; ``sum_x``, ``sum_z`` are work space.
+    Stages outside the bed use the polynomial of the nearest boundary cell.
+    """
+    for q in range(size):
+        out_x[q] = x[q]
+        out_z[q] = z[q]
+        sum_x[q] = 0.0
+        sum_z[q] = 0.0
+    for stage in range(4):
+        weight = 1.0 if stage == 0 or stage == 3 else 2.0
+        reach = dt if stage == 2 else 0.5 * dt
+        for q in range(size):
+            a, b, t, w = _cell_of(out_x[q], out_z[q], table, geometry)
+            vx = horner(table, a, b, VELOCITY_X, t, w)
+            vz = horner(table, a, b, VELOCITY_Z, t, w)
+            sum_x[q] += weight * vx
+            sum_z[q] += weight * vz
+            out_x[q] = x[q] + reach * vx
+            out_z[q] = z[q] + reach * vz
+    sixth = dt / 6.0
+    for q in range(size):
+        out_x[q] = x[q] + sixth * sum_x[q]
+        out_z[q] = z[q] + sixth * sum_z[q]
+
+
+@helper
+def _mirror(value: float, low: float, high: float) -> float:  # pragma: no cover - compiled
+    """Fold ``value`` into ``[low, high]`` by repeated mirror reflection at both ends."""
+    while value < low or value > high:
+        value = 2.0 * low - value if value < low else 2.0 * high - value
+    return value
+
+
+@helper
+def _cell_index(x: float, z: float, geometry: np.ndarray, mask: np.ndarray) -> tuple[int, int]:  # pragma: no cover
+    i = min(int((x - geometry[0]) * geometry[6]), mask.shape[0] - 1)
+    j = min(int((z - geometry[1]) * geometry[7]), mask.shape[1] - 1)
+    return i, j
+
+
+@helper
+def reflect(
+    x_old: float, z_old: float, x: float, z: float, geometry: np.ndarray, mask: np.ndarray, masked: bool
+) -> tuple[float, float]:  # pragma: no cover - compiled
+    """End of a move from ``(x_old, z_old)`` (an active cell) to ``(x, z)``, reflected at walls and mask edges.
+
+    The outer walls reflect as mirrors. A move ending in an inactive cell is
+    mirrored at the faces it crossed from the starting cell; if it still ends
+    outside the bed the marker stays where it was.
+    """
+    x = _mirror(x, geometry[0], geometry[2])
+    z = _mirror(z, geometry[1], geometry[3])
+    if not masked:
+        return x, z
+    i, j = _cell_index(x, z, geometry, mask)
+    if mask[i, j]:
+        return x, z
+    i0, j0 = _cell_index(x_old, z_old, geometry, mask)
+    if i != i0:
+        x = _mirror(2.0 * (geometry[0] + max(i, i0) * geometry[4]) - x, geometry[0], geometry[2])
+    if j != j0:
+        z = _mirror(2.0 * (geometry[1] + max(j, j0) * geometry[5]) - z, geometry[1], geometry[3])
+    i, j = _cell_index(x, z, geometry, mask)
+    if mask[i, j]:
+        return x, z
+    return x_old, z_old
+
+
+@parallel_kernel
+def advance_markers(
+    positions: np.ndarray,
+    table: np.ndarray,
+    geometry: np.ndarray,
+    mask: np.ndarray,
+    masked: bool,
+    dt: float,
+    n_steps: int,
+    first_step: int,
+    seed: int,
+    ito_correction: bool,
+) -> None:  # pragma: no cover - compiled
+    """Advance every marker by ``n_steps`` steps of ``dt`` (s), in place.
+
+    A step is an RK4 move along ``v``, then a kick ``√(2 D Δt) ξ`` (plus
+    ``∇D Δt`` if ``ito_correction``) with ``D`` and ``∇D`` interpolated at the
+    advected position, then reflection at walls and mask edges.
+
+    Parameters
+    ----------
+    positions : ndarray, shape (n, 2)
+        Marker positions ``(x, z)``, m; overwritten.
+    first_step : int
+        Global index of the first step, which selects the noise draws, so that
+        consecutive calls continue one random sequence.
+    seed : int
+        Seed of the run (≥ 0).
+    ito_correction : bool
+        Add the drift ``∇D`` (``consistent`` scheme) or not (``paper``).
+    """
+    n = positions.shape[0]
+    for block in numba.prange((n + BLOCK - 1) // BLOCK):
+        start = block * BLOCK
+        size = min(BLOCK, n - start)
+        x = np.empty(BLOCK)
+        z = np.empty(BLOCK)
+        work = np.empty((4, BLOCK))
+        states = np.empty(BLOCK, dtype=np.uint64)
+        increments = np.empty(BLOCK, dtype=np.uint64)
+        for q in range(size):
+            x[q] = positions[start + q, 0]
+            z[q] = positions[start + q, 1]
+            states[q], increments[q] = marker_stream(seed, start + q, NOISE_STREAM)
+        for k in range(n_steps):
+            rk4_block(x, z, size, dt, table, geometry, work[0], work[1], work[2], work[3])
+            for q in range(size):
+                xa = work[0, q]
+                za = work[1, q]
+                a, b, t, w = _cell_of(xa, za, table, geometry)
+                if ito_correction:
+                    d, d_s, d_u = horner_gradient(table, a, b, DIFFUSION, t, w)
+                    xa += d_s * geometry[6] * dt
+                    za += d_u * geometry[7] * dt
+                else:
+                    d = horner(table, a, b, DIFFUSION, t, w)
+                amplitude = np.sqrt(2.0 * max(d, 0.0) * dt)
+                noise_x, noise_z = normal_pair(states[q], increments[q], first_step + k)
+                x[q], z[q] = reflect(
+                    x[q], z[q], xa + amplitude * noise_x, za + amplitude * noise_z, geometry, mask, masked
+                )
+        for q in range(size):
+            positions[start + q, 0] = x[q]
+            positions[start + q, 1] = z[q]
+
+
+@parallel_kernel
+def flow_map(
+    positions: np.ndarray, table: np.ndarray, geometry: np.ndarray, mask: np.ndarray, masked: bool, dt: float, n_steps: int
+) -> None:  # pragma: no cover - compiled
+    """Move every point along ``v`` by ``n_steps`` RK4 steps of ``dt`` (s; < 0 backwards), in place.
+
+    Points are reflected at walls and mask edges like markers (the normal drift
+    vanishes there, so only round-off overshoots are folded back).
+    """
+    n = positions.shape[0]
+    for block in numba.prange((n + BLOCK - 1) // BLOCK):
+        start = block * BLOCK
+        size = min(BLOCK, n - start)
+        x = np.empty(BLOCK)
+        z = np.empty(BLOCK)
+        work = np.empty((4, BLOCK))
+        for q in range(size):
+            x[q] = positions[start + q, 0]
+            z[q] = positions[start + q, 1]
+        for _ in range(n_steps):
+            rk4_block(x, z, size, dt, table, geometry, work[0], work[1], work[2], work[3])
+            for q in range(size):
+                x[q], z[q] = reflect(x[q], z[q], work[0, q], work[1, q], geometry, mask, masked)
+        for q in range(size):
+            positions[start + q, 0] = x[q]
+            positions[start + q, 1] = z[q]
