@@ -89,3 +89,9 @@ def test_strongly_localised_densities_have_no_round_off_negatives(c: float, rati
     """Pinning a cell of tiny probability leaves −1e-16-level negatives; the solver re-pins at the peak."""
     density = steady_intruder(default_field(), ratio, c=c).density
     assert density.min() >= 0.0
+
+
+def test_attractor_location_is_grid_independent() -> None:
+    """The peak of large intruders moves < 1 cm from 124 × 25 to 496 × 100 (its width does not converge at τ = 1 ms)."""
+    peaks = [peak_location(f.grid, steady_intruder(f, 4.9).density) for f in map(perpetual_avalanche, [(124, 25), (496, 100)])]
+    assert np.hypot(peaks[0][0] - peaks[1][0], peaks[0][1] - peaks[1][1]) < 0.01
