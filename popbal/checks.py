@@ -40,3 +40,12 @@ def require_choice(name: str, value: Any, choices: Iterable[str]) -> str:
     if value not in choices:
         raise ValueError(f"unknown {name} {value!r}; choose one of {', '.join(map(repr, choices))}")
     return value
+
+
+def require_time_stepping(t_end: Any, dt: Any, n_snapshots: Any) -> tuple[float, float, int]:
+    """Validated ``(t_end, dt, n_snapshots)`` of a transient run: times > 0, at least 2 snapshots."""
+    t_end = require_positive("t_end", t_end)
+    dt = require_positive("dt", dt)
+    if int(n_snapshots) < 2:
+        raise ValueError(f"n_snapshots must be ≥ 2, got {n_snapshots!r}")
+    return t_end, dt, int(n_snapshots)

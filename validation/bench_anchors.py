@@ -92,7 +92,7 @@ def anchor_markers(n_markers: int, dt: float) -> tuple[list[dict], float]:
     marker_error = marker_l1(markers, reference_field.grid, steady_intruder(reference_field, RATIO, tau=MARKER_TAU).density, BINS)
     rows = [row(f"markers ({n_markers:,}, 100 s, Δt = {dt:g} s, consistent)", marker_wall, marker_error, 0.0, 0.0, "histogram")]
     # the coarsest Eulerian grid at least as accurate as the markers
-    for shape in ((124, 25), (248, 50), (496, 100)):
+    for shape in ((124, 50), (248, 50), (496, 100)):
         error, wall, result = eulerian_l1(shape)
         rows.append(row(f"popbal steady_intruder, {shape[0]}×{shape[1]}", wall, error,
                         abs(result.total_probability()[0] - 1), result.density.min()))

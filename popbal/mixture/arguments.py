@@ -7,8 +7,10 @@ from collections.abc import Sequence
 import numpy as np
 
 from popbal.checks import require_choice, require_finite, require_positive, require_shape
-from popbal.mixture.exchange import DIFFUSION_OPTIONS
+from popbal.fields.kinematic import KinematicField
+from popbal.mixture.exchange import DIFFUSION_OPTIONS, MixtureExchange
 from popbal.mixture.geometry import MixtureGeometry
+from popbal.mixture.newton import MixtureNewton
 from popbal.mixture.results import MixtureParameters
 from popbal.mixture.size_classes import SizeClasses, size_classes
 
@@ -64,3 +66,23 @@ def initial_composition(
         return classes, phi
     classes = mixture_classes(sizes, fractions)
     return classes, np.repeat(classes.fractions[:, None], geometry.n_cells, axis=1)
+
+
+def mixture_problem(
+    field: KinematicField,
+    sizes: SizeClasses | Sequence[float] | np.ndarray,
+    fractions: Sequence[float] | np.ndarray | None,
+    c: float,
+    tau: float,
+    diffusion: str,
+) -> tuple[MixtureParameters, MixtureGeometry, SizeClasses, np.ndarray, MixtureNewton]:
+    """Validated parameters, geometry, classes, initial φ (N, n_active) and the Newton system.
+
+    The class inventories are fixed by the initial composition.
+    """
+    params = mixture_parameters(c, tau, diffusion)
+    geometry = MixtureGeometry.from_field(field)
+    classes, phi = initial_composition(geometry, sizes, fractions)
+    exchange = MixtureExchange(geometry, classes.sizes, params.c, params.tau, params.diffusion)  # type: ignore[arg-type]
+    return params, geometry, classes, phi, MixtureNewton(exchange, phi @ geometry.volume)
+

@@ -272,3 +272,4 @@ def steady_newton(
     report.residual = residual
     report.wall_time = time.perf_counter() - start
     return iterate, report
+

@@ -8,10 +8,9 @@ import numpy as np
 
 from popbal.closures import DEFAULT_CORRELATION_TIME, DEFAULT_DRAG_RATE
 from popbal.fields.kinematic import KinematicField
-from popbal.mixture.arguments import initial_composition, mixture_parameters
-from popbal.mixture.exchange import Diffusion, MixtureExchange
-from popbal.mixture.geometry import MixtureGeometry
-from popbal.mixture.newton import MixtureNewton, steady_newton
+from popbal.mixture.arguments import mixture_problem
+from popbal.mixture.exchange import Diffusion
+from popbal.mixture.newton import steady_newton
 from popbal.mixture.results import MixtureState
 from popbal.mixture.size_classes import SizeClasses
 from popbal.solvers.arguments import require_field
@@ -85,12 +84,7 @@ def steady_mixture(
     True
     """
     field = require_field(field)
-    params = mixture_parameters(c, tau, diffusion)
-    geometry = MixtureGeometry.from_field(field)
-    classes, phi = initial_composition(geometry, sizes, fractions)
-    exchange = MixtureExchange(geometry, classes.sizes, params.c, params.tau, params.diffusion)  # type: ignore[arg-type]
-    inventories = phi @ geometry.volume
-    newton = MixtureNewton(exchange, inventories)
+    params, geometry, classes, phi, newton = mixture_problem(field, sizes, fractions, c, tau, diffusion)
     iterate, report = steady_newton(
         newton,
         phi,
@@ -104,7 +98,7 @@ def steady_mixture(
         classes=classes,
         params=params,
         phi=geometry.to_grid(iterate.phi),
-        initial_inventories=inventories,
+        initial_inventories=newton.inventories,
         residual=report.residual,
         iterations=report.iterations,
         info={

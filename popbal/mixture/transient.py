@@ -8,12 +8,11 @@ from collections.abc import Sequence
 import numpy as np
 from tqdm.auto import tqdm
 
-from popbal.checks import require_positive
+from popbal.checks import require_time_stepping
 from popbal.closures import DEFAULT_CORRELATION_TIME, DEFAULT_DRAG_RATE
 from popbal.fields.kinematic import KinematicField
-from popbal.mixture.arguments import initial_composition, mixture_parameters
+from popbal.mixture.arguments import mixture_problem
 from popbal.mixture.exchange import Diffusion, MixtureExchange
-from popbal.mixture.geometry import MixtureGeometry
 from popbal.mixture.newton import (
     MIN_STEP_FRACTION,
     ConvergenceError,
@@ -129,23 +128,16 @@ def evolve_mixture(
     MixtureEvolution
     """
     field = require_field(field)
-    t_end = require_positive("t_end", t_end)
-    dt = require_positive("dt", dt)
-    if int(n_snapshots) < 2:
-        raise ValueError(f"n_snapshots must be ≥ 2, got {n_snapshots!r}")
-    params = mixture_parameters(c, tau, diffusion)
-    geometry = MixtureGeometry.from_field(field)
-    classes, phi = initial_composition(geometry, sizes, fractions)
-    exchange = MixtureExchange(geometry, classes.sizes, params.c, params.tau, params.diffusion)  # type: ignore[arg-type]
-    inventories = phi @ geometry.volume
-    newton = MixtureNewton(exchange, inventories)
+    t_end, dt, n_snapshots = require_time_stepping(t_end, dt, n_snapshots)
+    params, geometry, classes, phi, newton = mixture_problem(field, sizes, fractions, c, tau, diffusion)
+    inventories = newton.inventories
     stepper = _Stepper(newton)
 
     n_steps = max(1, int(np.ceil(t_end / dt - 1e-9)))
     step = t_end / n_steps
     snapshot_steps = np.unique(np.linspace(0, n_steps, int(n_snapshots)).round().astype(int))
     start = time.perf_counter()
-    iterate = Iterate(exchange.evaluate(phi), np.zeros(exchange.n_classes))
+    iterate = Iterate(newton.exchange.evaluate(phi), np.zeros(newton.exchange.n_classes))
     snapshots = [geometry.to_grid(iterate.phi)]
     for n in tqdm(range(1, n_steps + 1), disable=not progress, desc="evolve mixture (implicit)", unit="step"):
         iterate = stepper.advance(iterate, step)

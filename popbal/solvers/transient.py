@@ -10,7 +10,7 @@ import numpy as np
 import scipy.sparse as sp
 from tqdm.auto import tqdm
 
-from popbal.checks import require_positive
+from popbal.checks import require_time_stepping
 from popbal.closures import DEFAULT_CORRELATION_TIME, DEFAULT_DRAG_RATE, Closure, SegregationParameters, StressScaling
 from popbal.fields.kinematic import KinematicField
 from popbal.operator.transport import IntruderTransport
@@ -100,10 +100,7 @@ def evolve_intruder(
     IntruderEvolution
     """
     field = require_field(field)
-    t_end = require_positive("t_end", t_end)
-    dt = require_positive("dt", dt)
-    if int(n_snapshots) < 2:
-        raise ValueError(f"n_snapshots must be ≥ 2, got {n_snapshots!r}")
+    t_end, dt, n_snapshots = require_time_stepping(t_end, dt, n_snapshots)
     params = segregation_parameters(c, tau, closure, scaling)
     transport = IntruderTransport(field)
     generator = transport.generator(size_ratio, params)
