@@ -48,7 +48,8 @@ def measure(shape: tuple[int, int], solver: str) -> dict[str, float]:
         "cells": float(generator.shape[0]),
         "assembly_s": assembly,
         "solve_s": solve,
-        "fill": float(factorizer.last_fill) if factorizer is not None else float("nan"),
+        # PARDISO does not report its fill; the iterative solver has no LU
+        "fill": float(factorizer.last_fill) if getattr(factorizer, "last_fill", 0) > 0 else float("nan"),
         "residual": relative_residual(generator, mass),
         "min_density": float(mass.min()),
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
@@ -88,6 +89,8 @@ def main() -> None:
     large = cells >= 1e5
     solve_k = fit_exponent(cells[large], np.array([r["solve_s"] for r in rows])[large])
     memory_k = fit_exponent(cells[large], np.array([r["peak_rss_mb"] for r in rows])[large])
+    if len(rows) > 1:
+        print(f"(on {os.cpu_count()} cores; other processes running at the same time slow these timings)")
     print(f"fit over grids with ≥ 1e5 cells: solve time ∝ n^{solve_k:.2f}, peak memory ∝ n^{memory_k:.2f}")
     write_report(rows, solve_k, memory_k, args.solver)
 
@@ -107,7 +110,7 @@ def write_report(rows: list[dict], solve_k: float, memory_k: float, solver: str)
     left.set(xlabel="cells", ylabel="wall time (s)")
     left.legend(fontsize=8)
     right.loglog(cells, [r["peak_rss_mb"] for r in rows], "o-", label=f"peak RSS (∝ n^{memory_k:.2f})")
-    if solver != "iterative":
+    if np.isfinite(rows[0]["fill"]):
         right.loglog(cells, [r["fill"] * 12 / 1e6 for r in rows], "s--", label="LU factors, 12 B/nnz")
     right.set(xlabel="cells", ylabel="memory (MB)")
     right.legend(fontsize=8)
