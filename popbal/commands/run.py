@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 from typing import Any
 
@@ -14,10 +13,9 @@ from popbal.fields.kinematic import KinematicField
 from popbal.mixture import steady_mixture
 from popbal.mixture.outputs import write_mixture_outputs
 from popbal.figure2 import write_figure2
-from popbal.io.atomic import write_text_atomic
 from popbal.io.intruder_outputs import size_label, write_intruder_outputs
 from popbal.io.metadata import run_metadata
-from popbal.io.runfile import RunFile, RunFileError, build_field, load_run_file
+from popbal.io.runfile import RunFile, build_field, load_run_file
 from popbal.io.state_storage import write_states
 from popbal.io.vtk import write_grid_vtu
 from popbal.io.xdmf import write_time_series
