@@ -89,8 +89,6 @@ def main() -> None:
     large = cells >= 1e5
     solve_k = fit_exponent(cells[large], np.array([r["solve_s"] for r in rows])[large])
     memory_k = fit_exponent(cells[large], np.array([r["peak_rss_mb"] for r in rows])[large])
-    if len(rows) > 1:
-        print(f"(on {os.cpu_count()} cores; other processes running at the same time slow these timings)")
     print(f"fit over grids with ≥ 1e5 cells: solve time ∝ n^{solve_k:.2f}, peak memory ∝ n^{memory_k:.2f}")
     write_report(rows, solve_k, memory_k, args.solver)
 
