@@ -23,15 +23,28 @@ def grid_shape(text: str) -> tuple[int, int]:
     return int(match[1]), int(match[2])
 
 
-def ratio_list(text: str) -> list[float]:
-    """Parse a comma-separated list of size ratios (each > 0)."""
+def number_list(text: str, what: str = "values") -> list[float]:
+    """Parse comma-separated numbers, e.g. ``1,2`` or ``0.5,0.5`` (at least one)."""
     try:
         values = [float(item) for item in text.split(",") if item.strip()]
     except ValueError:
-        raise argparse.ArgumentTypeError(f"size ratios must be numbers separated by commas, got {text!r}") from None
-    if not values or min(values) <= 0:
-        raise argparse.ArgumentTypeError(f"size ratios must be > 0, got {text!r}")
+        raise argparse.ArgumentTypeError(f"{what} must be numbers separated by commas, got {text!r}") from None
+    if not values:
+        raise argparse.ArgumentTypeError(f"{what}: expected at least one number, got {text!r}")
     return values
+
+
+def positive_list(text: str, what: str = "values") -> list[float]:
+    """Parse comma-separated numbers that must all be > 0."""
+    values = number_list(text, what)
+    if min(values) <= 0:
+        raise argparse.ArgumentTypeError(f"{what} must be > 0, got {text!r}")
+    return values
+
+
+def ratio_list(text: str) -> list[float]:
+    """Parse a comma-separated list of size ratios (each > 0)."""
+    return positive_list(text, "size ratios")
 
 
 def add_ratio_argument(parser: argparse.ArgumentParser) -> None:

@@ -6,24 +6,13 @@ import argparse
 from pathlib import Path
 
 from popbal.closures import DEFAULT_CORRELATION_TIME, DEFAULT_DRAG_RATE
-from popbal.commands.common import add_field_arguments, load_kinematics
+from popbal.commands.common import add_field_arguments, load_kinematics, number_list
 from popbal.io.metadata import run_metadata
 from popbal.mixture.exchange import DIFFUSION_OPTIONS
 from popbal.mixture.outputs import write_mixture_outputs
 from popbal.mixture.size_classes import SizeClasses, size_classes
 from popbal.mixture.steady import steady_mixture
 from popbal.mixture.transient import DEFAULT_TIME_STEP, evolve_mixture
-
-
-def number_list(text: str) -> list[float]:
-    """Parse comma-separated numbers, e.g. ``1,2`` or ``0.5,0.5``."""
-    try:
-        values = [float(item) for item in text.split(",") if item.strip()]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected numbers separated by commas, got {text!r}") from None
-    if not values:
-        raise argparse.ArgumentTypeError(f"expected at least one number, got {text!r}")
-    return values
 
 
 def distribution_triple(text: str) -> tuple[float, float, int]:

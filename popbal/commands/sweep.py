@@ -8,24 +8,21 @@ from pathlib import Path
 import numpy as np
 
 from popbal.closures import CLOSURES, DEFAULT_CORRELATION_TIME, DEFAULT_DRAG_RATE
-from popbal.commands.common import add_field_arguments, add_ratio_argument, load_kinematics
+from popbal.commands.common import add_field_arguments, add_ratio_argument, load_kinematics, positive_list
 
 
 def value_list(text: str) -> list[float]:
     """Parse ``A,B,...`` or ``START:STOP:N`` (N values evenly spaced in log), each > 0."""
     parts = text.split(":")
+    if len(parts) != 3:
+        return positive_list(text, "values (A,B,... or START:STOP:N)")
     try:
-        if len(parts) == 3:
-            start, stop, count = float(parts[0]), float(parts[1]), int(parts[2])
-            if min(start, stop) <= 0 or count < 1:
-                raise argparse.ArgumentTypeError(f"START:STOP:N needs START, STOP > 0 and N ≥ 1, got {text!r}")
-            return np.geomspace(start, stop, count).tolist()
-        values = [float(item) for item in text.split(",") if item.strip()]
+        start, stop, count = float(parts[0]), float(parts[1]), int(parts[2])
     except ValueError:
         raise argparse.ArgumentTypeError(f"values must look like A,B,... or START:STOP:N, got {text!r}") from None
-    if not values or min(values) <= 0:
-        raise argparse.ArgumentTypeError(f"values must be > 0, got {text!r}")
-    return values
+    if min(start, stop) <= 0 or count < 1:
+        raise argparse.ArgumentTypeError(f"START:STOP:N needs START, STOP > 0 and N ≥ 1, got {text!r}")
+    return np.geomspace(start, stop, count).tolist()
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
