@@ -104,6 +104,16 @@ class Curve:
         return f"< {scale * self.bias_upper:.2f}"
 
 
+def _finish_dt_axes(ax) -> None:
+    """Log–log axes of the systematic distance B against the time step."""
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("Δt (s)")
+    ax.set_ylabel("systematic L2 distance B")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+
+
 def fit(counts: np.ndarray, errors: np.ndarray) -> tuple[float, float, float]:
     """``√A`` and ``F`` of ``ε² = A/N + F²`` (non-negative least squares in relative error), and the log–log slope over N ≤ 1e5."""
     design = np.column_stack((1.0 / counts, np.ones_like(counts))) / errors[:, None] ** 2
@@ -287,12 +297,7 @@ def plot_focus(curves: dict) -> tuple[str, str]:
                 ax.plot([dt], [r.bias_upper], marker, mfc="white", color=line.get_color())
                 ax.annotate("", (dt, r.bias_upper / 2), (dt, r.bias_upper), arrowprops=dict(arrowstyle="->", color=line.get_color()))
     ax.plot(STEPS, curves[("paper ↔ fick", STEPS[0])].bias_upper * np.array(STEPS) / STEPS[0], "k:", label="∝ Δt")
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    ax.set_xlabel("Δt (s)")
-    ax.set_ylabel("systematic L2 distance B")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
+    _finish_dt_axes(ax)
     second = "convergence_markers_dt.png"
     fig.savefig(RESULTS / second, dpi=120)
     plt.close(fig)
@@ -414,12 +419,7 @@ def plot_exact_floors(exact: dict) -> str:
         ax.plot(steps, [r.bias if r.resolved else r.bias_upper for r in results], "o-", label=f"{scheme} (exact)")
     steps = np.array(CELL_RUNS["paper"][0])
     ax.plot(steps, exact["floors"][("paper", steps[0])].bias_upper * steps / steps[0], "k:", label="∝ Δt")
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    ax.set_xlabel("Δt (s)")
-    ax.set_ylabel("systematic L2 distance B")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
+    _finish_dt_axes(ax)
     name = "convergence_exact_dt.png"
     fig.savefig(RESULTS / name, dpi=120)
     plt.close(fig)
