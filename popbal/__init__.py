@@ -3,6 +3,7 @@
 Pipeline: kinematic fields (:mod:`popbal.fields`) → closures
 (:mod:`popbal.closures`) → finite-volume operator (:mod:`popbal.operator`) →
 solvers (:mod:`popbal.solvers`) → outputs (:mod:`popbal.io`, :mod:`popbal.plotting`).
+Kinematics come from models, PIV (:mod:`popbal.piv`) or a LAMMPS DEM cell (:mod:`popbal.dem`).
 """
 
 from importlib.metadata import PackageNotFoundError, version
@@ -15,6 +16,7 @@ from popbal.closures import (
     diffusivity,
     segregation_velocity,
 )
+from popbal.dem import DEMCell, IntruderSet, dem_field, run_cell
 from popbal.fields import (
     KinematicField,
     PerpetualAvalancheParameters,
@@ -48,6 +50,10 @@ except PackageNotFoundError:  # running from a source tree that is not installed
     __version__ = "0.0.0+unknown"
 
 __all__ = [
+    "DEMCell",
+    "IntruderSet",
+    "dem_field",
+    "run_cell",
     "FTLEField",
     "LagrangianIntruder",
     "ftle",

@@ -9,7 +9,7 @@ from tqdm import tqdm
 from popbal.closures import Closure
 from popbal.fields.kinematic import KinematicField
 from popbal.fitting.distances import Distance, density_probabilities, probability_distance
-from popbal.solvers.steady import steady_intruder
+from popbal.solvers.steady import IllConditionedSteadyState, steady_intruder
 
 
 class MisfitSearch:
@@ -54,19 +54,26 @@ class MisfitSearch:
         self.bank = np.reshape(models, (log_c.size, log_tau.size) + models[0].shape)
 
     def model(self, theta: np.ndarray) -> np.ndarray:
-        """Model cell probabilities (n_active, ns) at ``theta = (log c, log τ)``."""
+        """Model cell probabilities (n_active, ns) at ``theta = (log c, log τ)``.
+
+        NaN where the steady system cannot be solved accurately (a drift so strong
+        against the diffusion that fluxes underflow): such a point misfits infinitely.
+        """
         self.solves += 1
         c, tau = (float(value) for value in np.exp(theta))
-        result = steady_intruder(self.field, self.ratios, c=c, tau=tau, closure=self.closure)
+        try:
+            result = steady_intruder(self.field, self.ratios, c=c, tau=tau, closure=self.closure)
+        except IllConditionedSteadyState:
+            return np.full((int(self.field.grid.mask.sum()), self.ratios.size), np.nan)
         return density_probabilities(self.field.grid, result.density_xzs)
 
     def misfit(self, observed: np.ndarray, theta: np.ndarray) -> float:
         """Total misfit (summed over sizes) of the model at ``theta`` to ``observed`` (n_active, ns)."""
-        return float(probability_distance(observed, self.model(theta), self.distance).sum())
+        return float(_finite(probability_distance(observed, self.model(theta), self.distance)).sum())
 
     def grid_misfit(self, observed: np.ndarray) -> np.ndarray:
         """Distance per size on the scan grid, shape (n_c, n_tau, ns)."""
-        return probability_distance(observed, self.bank, self.distance, axis=2)
+        return _finite(probability_distance(observed, self.bank, self.distance, axis=2))
 
     def fit(self, observed: np.ndarray) -> np.ndarray:
         """``(log c, log τ)`` of the minimum misfit to ``observed`` (n_active, ns).
@@ -113,3 +120,8 @@ class MisfitSearch:
             options={"xatol": self.xatol, "fatol": 1e-9, "initial_simplex": simplex},
         )
         return found.x, float(found.fun)
+
+
+def _finite(distances: np.ndarray) -> np.ndarray:
+    """Distances with those of singular models (NaN) set to +inf."""
+    return np.where(np.isnan(distances), np.inf, distances)

@@ -95,7 +95,16 @@ class EnsembleAccumulator:
         mean = np.stack([_divide(np.bincount(cells, values, self.n_cells), count) for values in (ux, uz)])
         dx, dz = ux - mean[0, cells], uz - mean[1, cells]
         moments = {(p, q): np.bincount(cells, dx**p * dz**q, self.n_cells) for p, q in ORDERS}
+        self._merge(count, mean, moments)
 
+    def merge(self, other: EnsembleAccumulator) -> None:
+        """Merge the samples of another accumulator over the same cells."""
+        if other.n_cells != self.n_cells:
+            raise ValueError(f"cannot merge an ensemble of {other.n_cells} cells into one of {self.n_cells}")
+        self._merge(other.count, other.mean, other.moments)
+
+    def _merge(self, count: np.ndarray, mean: np.ndarray, moments: dict[tuple[int, int], np.ndarray]) -> None:
+        """Combine running totals with a part's count, mean and co-moments (Chan et al.)."""
         total = self.count + count
         merged = self.mean + (mean - self.mean) * _divide(count, total)
         self.moments = {

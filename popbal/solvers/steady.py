@@ -17,6 +17,19 @@ from popbal.solvers.multilevel import multilevel_stationary_distribution
 from popbal.solvers.results import IntruderDensity
 
 
+#: Negative probabilities beyond this fraction of the peak are not round-off.
+NEGATIVE_TOLERANCE = 1e-12
+
+_STRONG_DRIFT = (
+    "the cell Péclet number |û| h / D is so large that the exponentially fitted fluxes against the drift "
+    "underflow; raise tau, raise c (a weaker drift), or refine the grid"
+)
+
+
+class IllConditionedSteadyState(ValueError):
+    """The steady system cannot be solved accurately: the drift overwhelms the diffusion."""
+
+
 def relative_residual(generator: sp.spmatrix, mass: np.ndarray) -> float:
     """``Σ|Q m| / Σ(|Q| m)``: net probability imbalance over gross exchange (dimensionless)."""
     gross = float(np.sum(abs(generator) @ mass))
@@ -46,6 +59,11 @@ def stationary_distribution(generator: sp.csc_matrix, lu: Factorizer | None = No
     mass = _pinned_solution(generator, lu, pin)
     if mass.min() < 0:
         mass = _pinned_solution(generator, lu, int(np.argmax(mass)))
+    if mass.min() < -NEGATIVE_TOLERANCE * mass.max():
+        raise IllConditionedSteadyState(
+            f"the steady solve lost accuracy: probabilities down to {mass.min() / mass.max():.2g} of the peak "
+            f"remain negative; {_STRONG_DRIFT}"
+        )
     return mass
 
 
@@ -56,14 +74,19 @@ def _pinned_solution(generator: sp.csc_matrix, lu: Factorizer, pin: int) -> np.n
     keep = np.concatenate((np.arange(pin), np.arange(pin + 1, n)))
     reduced = generator[keep][:, keep]
     rhs = -generator[keep, pin].toarray().ravel()
-    solution = lu.factorize(reduced).solve(rhs)
+    try:
+        solution = lu.factorize(reduced).solve(rhs)
+    except RuntimeError as error:  # SuperLU: "Factor is exactly singular"
+        traps = int(np.sum(generator.diagonal() == 0))
+        raise IllConditionedSteadyState(
+            f"the steady system is singular ({error}): {traps} cells have no outflow at all, because {_STRONG_DRIFT}"
+        ) from error
     mass = np.empty(n)
     mass[keep] = solution
     mass[pin] = 1.0
     if not np.all(np.isfinite(mass)):
-        raise FloatingPointError(
-            "the steady solve overflowed: the density spans more than the float64 range "
-            "(lower c or raise tau, or refine the grid)"
+        raise IllConditionedSteadyState(
+            f"the steady solve overflowed: the density spans more than the float64 range; {_STRONG_DRIFT}"
         )
     return mass / mass.sum()
 

@@ -1,0 +1,280 @@
+"""Parameters of a DEM perpetual-avalanche cell: geometry, grains, contacts, intruders.
+
+The cell is the paper's (§3): a single layer of grains between rigid end walls
+``length`` apart, filled ``fill_depth`` deep, tilted by ``tilt`` so that the
+base is parallel to the free surface, sheared from below by a toothed belt
+moving towards −x at ``belt_speed``. In popbal's axes x runs along the belt
+and z normal to it; gravity has the components ``(g sin θ, −g cos θ)``, so the
+surface avalanche flows towards +x.
+
+Disks stand for the paper's nylon pentagonal prisms. Their mass is an areal
+density times the disk area (LAMMPS ``set density/disc``); the default areal
+density is nylon (920 kg/m³) times the prism height (3.0 mm). Contacts are
+Hookean with tangential history and Coulomb friction, a restitution
+coefficient, and a rolling resistance that stands for the flat faces of the
+pentagons (see :func:`default_cell` and ``validation/dem/README.md``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+from popbal.checks import require_positive
+
+#: Gravitational acceleration, m/s².
+GRAVITY = 9.81
+
+
+@dataclass(frozen=True)
+class IntruderSet:
+    """Identical intruders of one size in a DEM run.
+
+    Attributes
+    ----------
+    size_ratio : float
+        Intruder diameter over the mean bulk diameter, s/s̄ (> 0).
+    count : int
+        Number of intruders of this size (≥ 1).
+    """
+
+    size_ratio: float
+    count: int = 1
+
+    def __post_init__(self) -> None:
+        require_positive("intruder size_ratio", self.size_ratio)
+        if int(self.count) != self.count or self.count < 1:
+            raise ValueError(
+                f"intruder count must be an integer ≥ 1, got {self.count!r}"
+            )
+
+
+@dataclass(frozen=True)
+class DEMCell:
+    """A LAMMPS perpetual-avalanche cell.
+
+    Attributes
+    ----------
+    length : float
+        Distance between the end walls, m.
+    fill_depth : float
+        Depth of the settled bed, m (sets the number of grains with ``packing_fraction``).
+    tilt : float
+        Inclination of the base to the horizontal, degrees.
+    belt_speed : float
+        Belt speed towards −x, m/s.
+    diameter : float
+        Mean bulk grain diameter s̄, m.
+    polydispersity : float
+        Half-width of the uniform distribution of bulk diameters, relative to the mean
+        (0.05: ±5 %, against crystallisation).
+    areal_density : float
+        Mass per disk area, kg/m².
+    stiffness : float
+        Normal contact stiffness k_n, N/m; the tangential one is 2/7 of it.
+    restitution : float
+        Normal coefficient of restitution, in (0, 1].
+    friction : float
+        Coulomb friction coefficient μ of grain–grain, grain–belt and grain–wall contacts.
+    rolling_friction : float
+        Rolling-resistance coefficient μ_r (torque limit μ_r F_n R, LAMMPS ``rolling sds``).
+    packing_fraction : float
+        Area fraction used to turn ``fill_depth`` into a number of grains.
+    timestep_fraction : float
+        Time step as a fraction of the binary contact time of two mean grains.
+    intruders : tuple of IntruderSet
+        Intruders placed in the bed (they replace bulk grains of the same total area).
+    seed : int
+        Seed of the diameters and of the initial positions.
+    """
+
+    length: float = 0.496
+    fill_depth: float = 0.100
+    tilt: float = 29.8
+    belt_speed: float = 0.19
+    diameter: float = 6.6e-3
+    polydispersity: float = 0.05
+    areal_density: float = 920.0 * 3.0e-3
+    stiffness: float = 400.0
+    restitution: float = 0.5
+    friction: float = 0.9
+    rolling_friction: float = 0.6
+    packing_fraction: float = 0.82
+    timestep_fraction: float = 1.0 / 30.0
+    intruders: tuple[IntruderSet, ...] = field(default_factory=tuple)
+    seed: int = 1
+
+    def __post_init__(self) -> None:
+        for name in (
+            "length",
+            "fill_depth",
+            "belt_speed",
+            "diameter",
+            "areal_density",
+            "stiffness",
+        ):
+            require_positive(name, getattr(self, name))
+        for name in ("friction", "rolling_friction"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"{name} must be ≥ 0, got {getattr(self, name)!r}")
+        if not 0 < self.tilt < 90:
+            raise ValueError(f"tilt must lie in (0, 90) degrees, got {self.tilt!r}")
+        if not 0 <= self.polydispersity < 0.5:
+            raise ValueError(
+                f"polydispersity must lie in [0, 0.5), got {self.polydispersity!r}"
+            )
+        if not 0 < self.restitution <= 1:
+            raise ValueError(
+                f"restitution must lie in (0, 1], got {self.restitution!r}"
+            )
+        if not 0 < self.packing_fraction < 0.91:
+            raise ValueError(
+                f"packing_fraction must lie in (0, 0.91), got {self.packing_fraction!r}"
+            )
+        if not 0 < self.timestep_fraction <= 0.2:
+            raise ValueError(
+                f"timestep_fraction must lie in (0, 0.2], got {self.timestep_fraction!r}"
+            )
+        if int(self.seed) != self.seed or self.seed < 1:
+            raise ValueError(
+                f"seed must be a positive integer (LAMMPS needs one), got {self.seed!r}"
+            )
+        object.__setattr__(
+            self, "intruders", tuple(_intruder_set(item) for item in self.intruders)
+        )
+        if (
+            self.fill_depth < 3 * self.largest_diameter
+            or self.length < 6 * self.largest_diameter
+        ):
+            raise ValueError(
+                f"the cell ({self.length:g} m × {self.fill_depth:g} m) is too small for grains of "
+                f"{self.largest_diameter:g} m: it needs a fill depth of 3 and a length of 6 of the largest diameters"
+            )
+        if self.n_grains < 10:
+            raise ValueError(
+                f"the cell holds only {self.n_grains} bulk grains; make it larger"
+            )
+
+    # geometry -----------------------------------------------------------------
+    @property
+    def largest_diameter(self) -> float:
+        """Largest grain or intruder diameter, m."""
+        ratios = [item.size_ratio for item in self.intruders]
+        return self.diameter * max([1.0 + self.polydispersity, *ratios])
+
+    @property
+    def wall_gap(self) -> float:
+        """Length of the periodic box beyond each end wall, m (only the belt passes there)."""
+        return 2.0 * self.diameter
+
+    @property
+    def box_length(self) -> float:
+        """Periodic length of the box, m: the belt wraps around it."""
+        return self.length + 2.0 * self.wall_gap
+
+    @property
+    def n_belt(self) -> int:
+        """Number of belt particles: touching disks of the mean diameter around the box."""
+        return max(round(self.box_length / self.diameter), 2)
+
+    @property
+    def belt_spacing(self) -> float:
+        """Centre spacing of the belt particles, m."""
+        return self.box_length / self.n_belt
+
+    @property
+    def belt_top(self) -> float:
+        """Height of the belt particles' tops above their centres (the origin of popbal's z), m."""
+        return 0.5 * self.diameter
+
+    @property
+    def grain_area(self) -> float:
+        """Mean area of a bulk disk, m² (uniform diameters: ⟨d²⟩ = s̄²(1 + δ²/3))."""
+        return math.pi / 4 * self.diameter**2 * (1 + self.polydispersity**2 / 3)
+
+    @property
+    def intruder_area(self) -> float:
+        """Total disk area of the intruders, m²."""
+        return sum(
+            item.count * math.pi / 4 * (item.size_ratio * self.diameter) ** 2
+            for item in self.intruders
+        )
+
+    @property
+    def n_grains(self) -> int:
+        """Number of bulk grains: the fill area at ``packing_fraction`` less the intruders' area."""
+        solid = (
+            self.packing_fraction * self.length * self.fill_depth - self.intruder_area
+        )
+        return round(solid / self.grain_area)
+
+    @property
+    def n_intruders(self) -> int:
+        """Total number of intruders."""
+        return sum(item.count for item in self.intruders)
+
+    # contacts -----------------------------------------------------------------
+    @property
+    def grain_mass(self) -> float:
+        """Mass of a mean grain, kg."""
+        return self.areal_density * math.pi / 4 * self.diameter**2
+
+    @property
+    def contact_time(self) -> float:
+        """Duration of a binary contact of two mean grains with the damping of ``restitution``, s."""
+        reduced_mass = 0.5 * self.grain_mass
+        log_e = math.log(self.restitution)
+        return math.sqrt(reduced_mass / self.stiffness) * math.sqrt(
+            math.pi**2 + log_e**2
+        )
+
+    @property
+    def timestep(self) -> float:
+        """Integration time step, s."""
+        return self.timestep_fraction * self.contact_time
+
+    @property
+    def base_overlap(self) -> float:
+        """Static overlap under the weight of the column at the base, over the diameter (rigidity check)."""
+        layers = self.fill_depth / self.diameter
+        weight = layers * self.grain_mass * GRAVITY * math.cos(math.radians(self.tilt))
+        return weight / self.stiffness / self.diameter
+
+    @property
+    def gravity_vector(self) -> tuple[float, float]:
+        """Direction of gravity in popbal's axes (x along the belt, z normal to it)."""
+        angle = math.radians(self.tilt)
+        return math.sin(angle), -math.cos(angle)
+
+    def paper_inertial_number(self) -> float:
+        """The paper's estimate I = 2 u_b s̄ / (H √(g H)) (dimensionless)."""
+        return (
+            2
+            * self.belt_speed
+            * self.diameter
+            / (self.fill_depth * math.sqrt(GRAVITY * self.fill_depth))
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        """Parameters and derived quantities, for provenance records."""
+        record = asdict(self)
+        record["intruders"] = [asdict(item) for item in self.intruders]
+        record.update(
+            n_grains=self.n_grains,
+            n_belt=self.n_belt,
+            timestep=self.timestep,
+            contact_time=self.contact_time,
+            base_overlap=self.base_overlap,
+            paper_inertial_number=self.paper_inertial_number(),
+        )
+        return record
+
+
+def _intruder_set(item: IntruderSet | tuple[float, int] | float) -> IntruderSet:
+    """Accept ``IntruderSet``, ``(size_ratio, count)`` or a bare size ratio."""
+    if isinstance(item, IntruderSet):
+        return item
+    if isinstance(item, (tuple, list)):
+        return IntruderSet(*item)
+    return IntruderSet(float(item))

@@ -1,0 +1,36 @@
+"""A drift that overwhelms diffusion: a clear error from the steady solve, and fits that step around it."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from analytic import column_field
+
+from popbal import fit_drag_rate, steady_intruder
+from popbal.solvers.steady import IllConditionedSteadyState
+
+
+def strong_gradient_column():
+    return column_field(lambda z: 1e-3 * np.exp(-z / 0.01), 40)
+
+
+def test_underflowing_fluxes_raise_a_clear_error():
+    field = strong_gradient_column()
+    with pytest.raises(IllConditionedSteadyState, match="Péclet number") as caught:
+        steady_intruder(field, 4.0, c=1e-3, tau=1e-4)
+    assert isinstance(
+        caught.value, ValueError
+    )  # callers catching ValueError still see it
+
+
+def test_fit_treats_ill_conditioned_points_as_infinite_misfit():
+    field = strong_gradient_column()
+    truth = steady_intruder(field, 2.0, c=50.0, tau=1e-2).density
+    counts = np.round(1e5 * truth * field.grid.cell_area / field.grid.integrate(truth))
+    with pytest.raises(IllConditionedSteadyState):
+        steady_intruder(field, 2.0, c=1e-3, tau=1e-2)  # the low end of the search below
+    fit = fit_drag_rate(
+        field, 2.0, counts, c_bounds=(1e-3, 1e3), tau=1e-2, n_bootstrap=0
+    )
+    assert fit.c == pytest.approx(50.0, rel=0.05)
+    assert np.isinf(fit.misfit_grid[0]).all() and np.isfinite(fit.misfit)

@@ -1,0 +1,270 @@
+"""popbal against the LAMMPS DEM: fit c to the DEM intruder histograms on the DEM's own field.
+
+    python validation/dem/compare.py          # after build_grids.py; ≈ 1–2 min
+
+Reads ``grids/dem_perpetual_avalanche_*.vtu`` and ``grids/dem_intruder_histograms_*.npz``
+and writes to ``validation/results/``:
+
+- ``dem_comparison.md`` / ``.json``: the DEM checks, the best c (KL, bootstrap
+  interval) at the paper's τ, the joint (c, τ) fit, c fitted to each size alone,
+  the L1 distance per size against two yardsticks (the halves of the DEM
+  histogram: sampling noise; a uniform density: no segregation), centroids,
+  and the spread of the predictions over the two half-run fields;
+- ``dem_fig3.png``: DEM histograms beside popbal's densities (the paper's fig. 3 (a), (b));
+- ``dem_misfit.png``: the misfit against c;
+- ``dem_field/figure2_*.png``: the DEM's kinematics (the paper's fig. 2).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from popbal import fit_drag_rate, load_field, load_observations, steady_intruder
+from popbal.closures import DEFAULT_CORRELATION_TIME
+from popbal.dem import load_run
+from popbal.dem.field import half_fields
+from popbal.figure2 import write_figure2
+from popbal.fitting.distances import l1_distance
+from popbal.fitting.figure import plot_misfit_curve
+from popbal.io.atomic import write_text_atomic
+from popbal.plotting import plot_density_comparison
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent.parent
+RESULTS = ROOT / "validation" / "results"
+
+
+def one_file(directory: Path, pattern: str) -> Path:
+    """The single file of ``directory`` matching ``pattern``."""
+    found = sorted(directory.glob(pattern))
+    if len(found) != 1:
+        raise FileNotFoundError(
+            f"expected one {pattern} in {directory}, found {[path.name for path in found]}"
+        )
+    return found[0]
+
+
+def centroid(grid: Any, weights: np.ndarray) -> tuple[float, float]:
+    """Mean (x, z) of cell weights (counts or density × area), m."""
+    total = weights.sum()
+    x, z = np.meshgrid(grid.x, grid.z, indexing="ij")
+    return float((weights * x).sum() / total), float((weights * z).sum() / total)
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--grids", type=Path, default=ROOT / "grids")
+    parser.add_argument("--runs", type=Path, default=HERE / "runs")
+    parser.add_argument("--output", type=Path, default=RESULTS)
+    parser.add_argument("--bootstrap", type=int, default=100)
+    args = parser.parse_args(argv)
+    start = time.perf_counter()
+    field_path = one_file(args.grids, "dem_perpetual_avalanche_*.vtu")
+    field = load_field(field_path)
+    histogram_path = one_file(args.grids, "dem_intruder_histograms_*.npz")
+    observations = load_observations(histogram_path)
+    records = json.loads(
+        histogram_path.with_suffix(".json").read_text(encoding="utf-8")
+    )["sizes"]
+    ratios, counts = observations.size_ratios, observations.values.astype(float)
+    grid = field.grid
+    tau = DEFAULT_CORRELATION_TIME
+
+    fit = fit_drag_rate(
+        field,
+        ratios,
+        counts,
+        c_bounds=(1.0, 1000.0),
+        tau=tau,
+        n_bootstrap=args.bootstrap,
+        seed=6,
+        progress=True,
+    )
+    joint = fit_drag_rate(
+        field,
+        ratios,
+        counts,
+        c_bounds=(1.0, 1000.0),
+        fit_tau=True,
+        tau_bounds=(1e-4, 1.0),
+        n_bootstrap=0,
+        progress=True,
+    )
+    alone = [
+        fit_drag_rate(
+            field, ratio, counts[..., k], c_bounds=(0.1, 1e4), tau=tau, n_bootstrap=0
+        )
+        for k, ratio in enumerate(ratios)
+    ]
+    model = steady_intruder(field, ratios, c=fit.c, tau=tau).density
+    model_joint = steady_intruder(field, ratios, c=joint.c, tau=joint.tau).density
+    uniform = np.where(grid.mask[..., None], 1.0, 0.0) * np.ones(ratios.size)
+    with np.load(histogram_path) as data:
+        halves = data["half_counts"].astype(float)
+
+    run = load_run(args.runs / "field.npz")
+    first, second = half_fields(run, grid.mask)
+    spread = np.abs(
+        steady_intruder(first, ratios, c=fit.c, tau=tau).density
+        - steady_intruder(second, ratios, c=fit.c, tau=tau).density
+    )
+    area = grid.cell_area[..., None]
+
+    rows = []
+    for k, ratio in enumerate(ratios):
+        dem_x, dem_z = centroid(grid, counts[..., k])
+        model_x, model_z = centroid(grid, model[..., k] * area[..., 0])
+        rows.append(
+            {
+                "size_ratio": float(ratio),
+                "samples": int(counts[..., k].sum()),
+                "intruder_seconds": records[k]["intruder_seconds"],
+                "meeting_fraction": records[k]["meeting_fraction"],
+                "l1_best_c": float(l1_distance(grid, counts[..., k], model[..., k])),
+                "l1_joint": float(
+                    l1_distance(grid, counts[..., k], model_joint[..., k])
+                ),
+                "l1_halves": float(
+                    l1_distance(
+                        grid, halves[0, ..., k], halves[1, ..., k] / area[..., 0]
+                    )
+                ),
+                "l1_uniform": float(l1_distance(grid, counts[..., k], uniform[..., k])),
+                "l1_field_halves": float((spread[..., k] * area[..., 0]).sum()),
+                "c_alone": alone[k].c,
+                "c_alone_on_bound": bool(alone[k].on_bound),
+                "dem_centroid": [dem_x, dem_z],
+                "model_centroid": [model_x, model_z],
+                "centroid_distance": float(np.hypot(dem_x - model_x, dem_z - model_z)),
+            }
+        )
+
+    args.output.mkdir(parents=True, exist_ok=True)
+    titles = [
+        [
+            f"DEM, s/s̄ = {r:g} ({row['intruder_seconds']:.0f} intruder-s)"
+            for r, row in zip(ratios, rows)
+        ],
+        [f"popbal, s/s̄ = {r:g}, c = {fit.c:.3g} 1/s, τ = {tau:g} s" for r in ratios],
+        [
+            f"popbal, s/s̄ = {r:g}, c = {joint.c:.3g} 1/s, τ = {joint.tau:.3g} s"
+            for r in ratios
+        ],
+    ]
+    dem_density = counts / (counts.sum(axis=(0, 1)) * area)
+    plot_density_comparison(
+        args.output / "dem_fig3.png",
+        grid,
+        [
+            list(np.moveaxis(dem_density, -1, 0)),
+            list(np.moveaxis(model, -1, 0)),
+            list(np.moveaxis(model_joint, -1, 0)),
+        ],
+        titles,
+    )
+    plot_misfit_curve(args.output / "dem_misfit.png", fit)
+    write_figure2(field, args.output / "dem_field", metadata=field.metadata)
+
+    result = {
+        "field": field_path.name,
+        "dem_checks": field.metadata["dem"],
+        "projection": field.metadata["projection"],
+        "tau": tau,
+        "fit": fit.to_dict(),
+        "joint_fit": joint.to_dict(),
+        "sizes": rows,
+        "wall_time": time.perf_counter() - start,
+    }
+    write_text_atomic(
+        args.output / "dem_comparison.json",
+        json.dumps(result, indent=2, default=float) + "\n",
+    )
+    write_text_atomic(args.output / "dem_comparison.md", report(result))
+    print(report(result))
+
+
+def report(result: dict[str, Any]) -> str:
+    """The comparison as Markdown."""
+    checks, fit, joint = result["dem_checks"], result["fit"], result["joint_fit"]
+    interval = fit.get("interval")
+    lines = [
+        "# popbal against the LAMMPS DEM",
+        "",
+        f"Generated by `python validation/dem/compare.py` in {result['wall_time']:.0f} s from `grids/{result['field']}`.",
+        "",
+        "## The DEM flow",
+        "",
+        "| check | value |",
+        "|---|---|",
+        f"| frames averaged | {checks['n_frames']} |",
+        f"| mean packing fraction in the bed | {checks['mean_packing_fraction']:.3f} |",
+        f"| mean fill depth | {1000 * checks['mean_fill_depth']:.1f} mm |",
+        f"| free-surface tilt against the base | {checks['surface_tilt_degrees']:+.2f}° |",
+        f"| grain speed at the belt / belt speed | {checks['belt_slip']:.3f} |",
+        f"| median inertial number (≥ 2 s̄ below the surface) | {checks['median_inertial_number']:.4f} |",
+        f"| the paper's I = 2 u_b s̄ / (H √(gH)) for this cell | {checks['paper_inertial_number']:.4f} |",
+        (
+            f"| halves: ‖Δū‖/‖ū‖ (expected from standard errors) | {checks['halves_velocity_difference']:.4f} "
+            f"({checks['halves_expected_velocity_difference']:.4f}) |"
+        ),
+        (
+            f"| halves: ‖Δp‖/‖p‖ (expected from standard errors) | {checks['halves_kinetic_pressure_difference']:.4f} "
+            f"({checks['halves_expected_kinetic_pressure_difference']:.4f}) |"
+        ),
+        (
+            f"| divergence removed by the projection, max / mean | {result['projection']['max_removed_divergence']:.3g}"
+            f" / {result['projection']['mean_removed_divergence']:.3g} 1/s |"
+        ),
+        "",
+        "## Fit of c",
+        "",
+        f"- At the paper's τ = {result['tau']:g} s (KL, all sizes): **c = {fit['c']:.4g} 1/s**"
+        + (
+            f", {100 * fit['confidence']:.0f} % bootstrap interval [{interval[0]:.4g}, {interval[1]:.4g}]"
+            if interval
+            else ""
+        )
+        + f"{' (on the search bound)' if fit['on_bound'] else ''}.",
+        f"- Joint fit: c = {joint['c']:.4g} 1/s, τ = {joint['tau']:.4g} s{' (on a search bound)' if joint['on_bound'] else ''}.",
+        "",
+        (
+            "| s/s̄ | intruder-s | samples | meetings | L1 at best c | L1 joint fit | L1 DEM halves | L1 uniform | "
+            "L1 field halves | c fitted alone | centroid DEM (mm) | centroid popbal (mm) | distance (mm) |"
+        ),
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for row in result["sizes"]:
+        dem, model = (
+            np.array(row[key]) * 1000 for key in ("dem_centroid", "model_centroid")
+        )
+        lines.append(
+            f"| {row['size_ratio']:g} | {row['intruder_seconds']:.0f} | {row['samples']} | {row['meeting_fraction']:.3f} | "
+            f"{row['l1_best_c']:.3f} | {row['l1_joint']:.3f} | {row['l1_halves']:.3f} | {row['l1_uniform']:.3f} | "
+            f"{row['l1_field_halves']:.3f} | {row['c_alone']:.3g}{' (bound)' if row['c_alone_on_bound'] else ''} | "
+            f"({dem[0]:.0f}, {dem[1]:.0f}) | ({model[0]:.0f}, {model[1]:.0f}) | {row['centroid_distance'] * 1000:.0f} |"
+        )
+    lines += [
+        "",
+        "L1 = Σ|p̂ − p| over the bed cells (0 … 2). *DEM halves*: between the histograms of the first and second half",
+        "of the frames (sampling noise of the histogram, itself noisy). *Uniform*: against a uniform density (no",
+        "segregation). *Field halves*: between popbal's densities at the best c on the fields of each half of the field",
+        "run (sampling noise of the averaged kinematics). *Meetings*: fraction of frames with two intruders of the run",
+        "within one bulk diameter of touching.",
+        "",
+        "Figures: `dem_fig3.png` (DEM | popbal at the paper's τ | popbal joint fit), `dem_misfit.png`,",
+        "`dem_field/figure2_*.png`.",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    main()
