@@ -29,6 +29,7 @@ from popbal import fit_drag_rate, load_field, load_observations, steady_intruder
 from popbal.closures import DEFAULT_CORRELATION_TIME
 from popbal.dem import load_run
 from popbal.dem.field import half_fields
+from popbal.dem.intruders import intruder_histogram
 from popbal.figure2 import write_figure2
 from popbal.fitting.distances import l1_distance
 from popbal.fitting.figure import plot_misfit_curve
@@ -38,6 +39,8 @@ from popbal.plotting import plot_density_comparison
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent.parent
 RESULTS = ROOT / "validation" / "results"
+#: Cells per side of the blocks of the coarse L1 distance (4 × 4 cells of 4 mm: 16 mm, 2.4 grains).
+BLOCK = 4
 
 
 def one_file(directory: Path, pattern: str) -> Path:
@@ -48,6 +51,43 @@ def one_file(directory: Path, pattern: str) -> Path:
             f"expected one {pattern} in {directory}, found {[path.name for path in found]}"
         )
     return found[0]
+
+
+def block_l1(counts: np.ndarray, probabilities: np.ndarray, block: int) -> float:
+    """L1 distance between counts and model cell probabilities summed over ``block × block`` cells."""
+
+    def coarse(values: np.ndarray) -> np.ndarray:
+        nx, nz = (-(-n // block) * block for n in values.shape)
+        padded = np.zeros((nx, nz))
+        padded[: values.shape[0], : values.shape[1]] = values
+        return padded.reshape(nx // block, block, nz // block, block).sum(axis=(1, 3))
+
+    observed = coarse(counts)
+    return float(np.abs(observed / observed.sum() - coarse(probabilities)).sum())
+
+
+def per_run_drag_rates(
+    runs: Path, field: Any, ratio: float, tau: float
+) -> list[dict[str, Any]]:
+    """c fitted alone to the histogram of each run holding intruders of ``ratio``."""
+    found = []
+    for path in sorted(runs.glob("s*.npz")):
+        run = load_run(path)
+        chosen = run.intruder_ratios == ratio
+        if chosen.any():
+            histogram = intruder_histogram(
+                field.grid, run.intruder_positions[:, chosen], ratio
+            )
+            fit = fit_drag_rate(
+                field,
+                ratio,
+                histogram.counts,
+                c_bounds=(0.1, 1e4),
+                tau=tau,
+                n_bootstrap=0,
+            )
+            found.append({"run": path.name, "seed": run.provenance["seed"], "c": fit.c})
+    return found
 
 
 def centroid(grid: Any, weights: np.ndarray) -> tuple[float, float]:
@@ -139,6 +179,20 @@ def main(argv: list[str] | None = None) -> None:
                 ),
                 "l1_uniform": float(l1_distance(grid, counts[..., k], uniform[..., k])),
                 "l1_field_halves": float((spread[..., k] * area[..., 0]).sum()),
+                "l1_blocks_best_c": block_l1(
+                    counts[..., k], model[..., k] * area[..., 0], BLOCK
+                ),
+                "l1_blocks_halves": block_l1(
+                    halves[0, ..., k],
+                    halves[1, ..., k] / halves[1, ..., k].sum(),
+                    BLOCK,
+                ),
+                "l1_blocks_uniform": block_l1(
+                    counts[..., k],
+                    uniform[..., k] * area[..., 0] / grid.integrate(uniform[..., k]),
+                    BLOCK,
+                ),
+                "c_per_run": per_run_drag_rates(args.runs, field, float(ratio), tau),
                 "c_alone": alone[k].c,
                 "c_alone_on_bound": bool(alone[k].on_bound),
                 "dem_centroid": [dem_x, dem_z],
@@ -236,28 +290,48 @@ def report(result: dict[str, Any]) -> str:
         f"- Joint fit: c = {joint['c']:.4g} 1/s, τ = {joint['tau']:.4g} s{' (on a search bound)' if joint['on_bound'] else ''}.",
         "",
         (
-            "| s/s̄ | intruder-s | samples | meetings | L1 at best c | L1 joint fit | L1 DEM halves | L1 uniform | "
-            "L1 field halves | c fitted alone | centroid DEM (mm) | centroid popbal (mm) | distance (mm) |"
+            "| s/s̄ | intruder-s | samples | meetings | L1 best c | L1 joint | L1 DEM halves | L1 uniform "
+            "| L1 field halves | 16 mm: L1 best c | 16 mm: DEM halves | 16 mm: uniform |"
         ),
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for row in result["sizes"]:
+        lines.append(
+            f"| {row['size_ratio']:g} | {row['intruder_seconds']:.0f} | {row['samples']} "
+            f"| {row['meeting_fraction']:.3f} | {row['l1_best_c']:.3f} | {row['l1_joint']:.3f} "
+            f"| {row['l1_halves']:.3f} | {row['l1_uniform']:.3f} | {row['l1_field_halves']:.3f} "
+            f"| {row['l1_blocks_best_c']:.3f} | {row['l1_blocks_halves']:.3f} | {row['l1_blocks_uniform']:.3f} |"
+        )
+    lines += [
+        "",
+        (
+            "| s/s̄ | c fitted to this size alone (1/s) | c per run (seed) | centroid DEM (mm) "
+            "| centroid popbal at best c (mm) | distance (mm) |"
+        ),
+        "|---|---|---|---|---|---|",
     ]
     for row in result["sizes"]:
         dem, model = (
             np.array(row[key]) * 1000 for key in ("dem_centroid", "model_centroid")
         )
+        per_run = ", ".join(
+            f"{item['c']:.3g} ({item['seed']})" for item in row["c_per_run"]
+        )
+        bound = " (bound)" if row["c_alone_on_bound"] else ""
         lines.append(
-            f"| {row['size_ratio']:g} | {row['intruder_seconds']:.0f} | {row['samples']} | {row['meeting_fraction']:.3f} | "
-            f"{row['l1_best_c']:.3f} | {row['l1_joint']:.3f} | {row['l1_halves']:.3f} | {row['l1_uniform']:.3f} | "
-            f"{row['l1_field_halves']:.3f} | {row['c_alone']:.3g}{' (bound)' if row['c_alone_on_bound'] else ''} | "
-            f"({dem[0]:.0f}, {dem[1]:.0f}) | ({model[0]:.0f}, {model[1]:.0f}) | {row['centroid_distance'] * 1000:.0f} |"
+            f"| {row['size_ratio']:g} | {row['c_alone']:.3g}{bound} | {per_run} "
+            f"| ({dem[0]:.0f}, {dem[1]:.0f}) | ({model[0]:.0f}, {model[1]:.0f}) "
+            f"| {row['centroid_distance'] * 1000:.0f} |"
         )
     lines += [
         "",
         "L1 = Σ|p̂ − p| over the bed cells (0 … 2). *DEM halves*: between the histograms of the first and second half",
         "of the frames (sampling noise of the histogram, itself noisy). *Uniform*: against a uniform density (no",
         "segregation). *Field halves*: between popbal's densities at the best c on the fields of each half of the field",
-        "run (sampling noise of the averaged kinematics). *Meetings*: fraction of frames with two intruders of the run",
-        "within one bulk diameter of touching.",
+        "run (sampling noise of the averaged kinematics). *16 mm*: the same on blocks of 4 × 4 cells, where the",
+        "histograms are less noisy. *Meetings*: fraction of frames with two intruders of one run within one bulk",
+        "diameter of touching. The bootstrap resamples the 0.02 s samples as if independent, so its interval is too",
+        "narrow; the spread of c between runs of different seeds is the honest uncertainty.",
         "",
         "Figures: `dem_fig3.png` (DEM | popbal at the paper's τ | popbal joint fit), `dem_misfit.png`,",
         "`dem_field/figure2_*.png`.",
