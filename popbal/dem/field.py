@@ -163,17 +163,7 @@ def dem_field(
     stats = _grid_statistics(merged_ensemble(run.halves).statistics(), shape)
     coverage = stats["count"] / run.n_frames
     mask, _ = bed_mask(stats["count"], max(math.ceil(min_coverage * run.n_frames), 2))
-    field = KinematicField.from_arrays(
-        run.x_edges,
-        run.z_edges,
-        stats["mean_x"],
-        stats["mean_z"],
-        stats["Kxx"],
-        stats["Kxz"],
-        stats["Kzz"],
-        mask,
-        metadata={**provenance, **(metadata or {})},
-    )
+    field = _field(run, stats, mask, {**provenance, **(metadata or {})})
     surface = free_surface(run.z_edges, mask)
     tilt = math.radians(cell["tilt"])
     inertial = inertial_number(
@@ -195,6 +185,26 @@ def dem_field(
     field.metadata["dem"] = report.summary(cell["diameter"])
     field.metadata["projection"] = asdict(field.projection)
     return field, report
+
+
+def _field(
+    run: DEMRun | StoredRun,
+    stats: dict[str, np.ndarray],
+    mask: np.ndarray,
+    metadata: dict[str, Any] | None = None,
+) -> KinematicField:
+    """Kinematic field of per-cell statistics on ``mask`` (ū projected to be divergence-free)."""
+    return KinematicField.from_arrays(
+        run.x_edges,
+        run.z_edges,
+        stats["mean_x"],
+        stats["mean_z"],
+        stats["Kxx"],
+        stats["Kxz"],
+        stats["Kzz"],
+        mask,
+        metadata=metadata,
+    )
 
 
 def _grid_statistics(
@@ -307,16 +317,5 @@ def half_fields(
             raise ValueError(
                 "a half of the run has bed cells with fewer than two samples; run longer"
             )
-        fields.append(
-            KinematicField.from_arrays(
-                run.x_edges,
-                run.z_edges,
-                stats["mean_x"],
-                stats["mean_z"],
-                stats["Kxx"],
-                stats["Kxz"],
-                stats["Kzz"],
-                mask,
-            )
-        )
+        fields.append(_field(run, stats, mask))
     return fields[0], fields[1]

@@ -10,7 +10,6 @@ cell of its column; how many were moved is reported.
 
 from __future__ import annotations
 
-import json
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,8 +17,8 @@ from typing import Any
 
 import numpy as np
 
+from popbal.dem.storage import write_arrays
 from popbal.fields.grid import RectilinearGrid
-from popbal.io.atomic import write_atomic, write_text_atomic
 from popbal.piv.reduction import bin_positions
 
 
@@ -151,7 +150,6 @@ def save_observations(
     provenance: dict[str, Any],
 ) -> Path:
     """Write histograms (int32 counts) for :func:`popbal.fitting.load_observations`, plus a JSON record."""
-    path = Path(path)
     arrays = {
         "size_ratios": np.array([item.size_ratio for item in histograms]),
         "counts": np.stack([item.counts for item in histograms], axis=-1).astype(
@@ -162,13 +160,4 @@ def save_observations(
         ),
     }
 
-    def write(temporary: Path) -> None:
-        with open(temporary, "wb") as handle:
-            np.savez_compressed(handle, **arrays)
-
-    write_atomic(path, write)
-    write_text_atomic(
-        path.with_suffix(".json"),
-        json.dumps(provenance, indent=2, sort_keys=True) + "\n",
-    )
-    return path
+    return write_arrays(path, arrays, provenance)

@@ -46,6 +46,23 @@ def _moment_key(half: int, order: tuple[int, int]) -> str:
     return f"half{half}_M{order[0]}{order[1]}"
 
 
+def write_arrays(
+    path: str | os.PathLike, arrays: dict[str, np.ndarray], record: dict[str, Any]
+) -> Path:
+    """Write ``arrays`` to a compressed ``.npz`` and ``record`` to the ``.json`` beside it, both atomically."""
+    path = Path(path)
+
+    def write(temporary: Path) -> None:
+        with open(temporary, "wb") as handle:
+            np.savez_compressed(handle, **arrays)
+
+    write_atomic(path, write)
+    write_text_atomic(
+        path.with_suffix(".json"), json.dumps(record, indent=2, sort_keys=True) + "\n"
+    )
+    return path
+
+
 def save_run(run: DEMRun, path: str | os.PathLike, *, command: str = "") -> Path:
     """Write ``run`` to ``path`` (``.npz``) and its provenance to ``path`` with ``.json``.
 
@@ -72,18 +89,7 @@ def save_run(run: DEMRun, path: str | os.PathLike, *, command: str = "") -> Path
         arrays.update(
             {_moment_key(half, order): accumulator.moments[order] for order in ORDERS}
         )
-    path = Path(path)
-
-    def write(temporary: Path) -> None:
-        with open(temporary, "wb") as handle:
-            np.savez_compressed(handle, **arrays)
-
-    write_atomic(path, write)
-    write_text_atomic(
-        path.with_suffix(".json"),
-        json.dumps(provenance, indent=2, sort_keys=True) + "\n",
-    )
-    return path
+    return write_arrays(path, arrays, provenance)
 
 
 def load_run(path: str | os.PathLike) -> StoredRun:
