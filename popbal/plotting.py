@@ -62,6 +62,7 @@ def plot_density_comparison(
     grid: RectilinearGrid,
     columns: Sequence[Sequence[np.ndarray]],
     titles: Sequence[Sequence[str]],
+    velocities: Sequence[Sequence[tuple[np.ndarray, np.ndarray] | None]] | None = None,
 ) -> Path:
     """Maps side by side, one column per source (e.g. observed | model), one row per intruder size.
 
@@ -75,6 +76,8 @@ def plot_density_comparison(
         each map is scaled by its maximum, as the paper's normalised histograms.
     titles : sequence of sequence of str
         ``titles[j][k]``: title of each panel.
+    velocities : sequence of sequence of (u_x, u_z) or None, optional
+        ``velocities[j][k]``: cell-centred velocity (m/s) drawn as white streamlines, or None.
     """
     n_rows, n_columns = len(columns[0]), len(columns)
     fig, axes = plt.subplots(
@@ -86,7 +89,8 @@ def plot_density_comparison(
     )
     for j, (maps, names) in enumerate(zip(columns, titles)):
         for k, (density, title) in enumerate(zip(maps, names)):
-            _draw_density(fig, axes[k, j], grid, density, title, True, None)
+            velocity = None if velocities is None else velocities[j][k]
+            _draw_density(fig, axes[k, j], grid, density, title, True, velocity)
     return _save(fig, path)
 
 

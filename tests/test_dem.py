@@ -10,7 +10,12 @@ import pytest
 from popbal import load_field, save_field, steady_intruder
 from popbal.dem import DEMCell, IntruderSet, input_deck, load_run, run_cell, save_run
 from popbal.dem.field import belt_slip, dem_field, half_fields, surface_tilt
-from popbal.dem.intruders import intruder_histogram, meeting_fraction, save_observations
+from popbal.dem.intruders import (
+    intruder_histogram,
+    intruder_velocity,
+    meeting_fraction,
+    save_observations,
+)
 from popbal.dem.sampling import piv_samples
 from popbal.dem.script import BELT, BULK, INTRUDER, data_file, initial_grains
 from popbal.fields.grid import RectilinearGrid
@@ -175,6 +180,17 @@ def test_intruder_histogram_counts_cells_and_moves_positions_above_the_bed():
     assert 0 <= histogram.halves_l1() <= 2
 
 
+def test_intruder_velocity_of_uniform_motion():
+    grid = RectilinearGrid(np.linspace(0, 0.4, 5), np.linspace(0, 0.3, 4))
+    t = np.arange(200) * 0.01
+    positions = np.stack([0.02 + 0.15 * t, 0.05 + 0.1 * t], axis=-1)[:, None, :]
+    ux, uz = intruder_velocity(grid, [positions, positions[:50]], 0.01, min_samples=5)
+    visited = ux != 0
+    assert visited.sum() >= 4
+    np.testing.assert_allclose(ux[visited], 0.15, rtol=1e-6)
+    np.testing.assert_allclose(uz[visited], 0.1, rtol=1e-6)
+
+
 def test_meeting_fraction_counts_frames_with_intruders_close():
     d = 0.01
     positions = np.zeros((4, 2, 2))
@@ -232,7 +248,9 @@ def test_dem_smoke_run_samples_a_belt_driven_flow(smoke_run, tmp_path):
     )
 
     first, second = half_fields(run, field.mask)
-    assert first.shape == second.shape == field.shape and not np.allclose(first.Kxx[field.mask], second.Kxx[field.mask])
+    assert first.shape == second.shape == field.shape and not np.allclose(
+        first.Kxx[field.mask], second.Kxx[field.mask]
+    )
 
     # storage round trip, then the field file and a popbal solve on it
     stored = load_run(save_run(run, tmp_path / "run.npz", command="test"))

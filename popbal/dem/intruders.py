@@ -114,6 +114,53 @@ def _top_bed_row(mask: np.ndarray) -> np.ndarray:
     return np.where(mask.any(axis=1), nz - 1 - np.argmax(mask[:, ::-1], axis=1), -1)
 
 
+def intruder_velocity(
+    grid: RectilinearGrid,
+    trajectories: list[np.ndarray],
+    interval: float,
+    min_samples: int = 5,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Time-averaged intruder velocity per cell from trajectories (the white lines of the paper's fig. 3 (a)).
+
+    Velocities are central differences of consecutive positions, binned by the
+    position between them; cells with fewer than ``min_samples`` samples get 0.
+
+    Parameters
+    ----------
+    grid : RectilinearGrid
+    trajectories : list of ndarray, each (n_frames, n_intruders, 2)
+        Centres (x, z) sampled every ``interval``, m; one array per run.
+    interval : float
+        Time between frames, s.
+    min_samples : int
+
+    Returns
+    -------
+    (u_x, u_z) : ndarrays, each (nx, nz), m/s
+    """
+    n = grid.shape[0] * grid.shape[1]
+    count, total = np.zeros(n), np.zeros((2, n))
+    for positions in trajectories:
+        positions = np.asarray(positions, dtype=float)
+        velocity = (positions[2:] - positions[:-2]) / (2 * interval)
+        centre = positions[1:-1]
+        cells = bin_positions(
+            centre[..., 0].ravel(), centre[..., 1].ravel(), grid.x_edges, grid.z_edges
+        )
+        inside = cells >= 0
+        count += np.bincount(cells[inside], minlength=n)
+        for k in (0, 1):
+            total[k] += np.bincount(
+                cells[inside], velocity[..., k].ravel()[inside], minlength=n
+            )
+    enough = count >= min_samples
+    ux, uz = (
+        np.divide(part, count, out=np.zeros(n), where=enough).reshape(grid.shape)
+        for part in total
+    )
+    return ux, uz
+
+
 def meeting_fraction(
     positions: np.ndarray, ratios: np.ndarray, diameter: float
 ) -> float:

@@ -29,11 +29,12 @@ from popbal import fit_drag_rate, load_field, load_observations, steady_intruder
 from popbal.closures import DEFAULT_CORRELATION_TIME
 from popbal.dem import load_run
 from popbal.dem.field import half_fields
-from popbal.dem.intruders import intruder_histogram
+from popbal.dem.intruders import intruder_histogram, intruder_velocity
 from popbal.figure2 import write_figure2
 from popbal.fitting.distances import l1_distance
 from popbal.fitting.figure import plot_misfit_curve
 from popbal.io.atomic import write_text_atomic
+from popbal.operator import IntruderTransport
 from popbal.plotting import plot_density_comparison
 
 HERE = Path(__file__).resolve().parent
@@ -64,6 +65,20 @@ def block_l1(counts: np.ndarray, probabilities: np.ndarray, block: int) -> float
 
     observed = coarse(counts)
     return float(np.abs(observed / observed.sum() - coarse(probabilities)).sum())
+
+
+def dem_intruder_velocity(
+    runs: Path, grid: Any, ratio: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Time-averaged velocity of the DEM intruders of ``ratio`` per cell, over all runs, m/s."""
+    trajectories, interval = [], None
+    for path in sorted(runs.glob("s*.npz")):
+        run = load_run(path)
+        chosen = run.intruder_ratios == ratio
+        if chosen.any():
+            trajectories.append(run.intruder_positions[:, chosen])
+            interval = run.provenance["sample_interval"]
+    return intruder_velocity(grid, trajectories, interval)
 
 
 def per_run_drag_rates(
@@ -144,8 +159,10 @@ def main(argv: list[str] | None = None) -> None:
         )
         for k, ratio in enumerate(ratios)
     ]
-    model = steady_intruder(field, ratios, c=fit.c, tau=tau).density
-    model_joint = steady_intruder(field, ratios, c=joint.c, tau=joint.tau).density
+    best = steady_intruder(field, ratios, c=fit.c, tau=tau)
+    best_joint = steady_intruder(field, ratios, c=joint.c, tau=joint.tau)
+    model, model_joint = best.density, best_joint.density
+    transport = IntruderTransport(field)
     uniform = np.where(grid.mask[..., None], 1.0, 0.0) * np.ones(ratios.size)
     with np.load(histogram_path) as data:
         halves = data["half_counts"].astype(float)
@@ -223,6 +240,11 @@ def main(argv: list[str] | None = None) -> None:
             list(np.moveaxis(model_joint, -1, 0)),
         ],
         titles,
+        velocities=[
+            [dem_intruder_velocity(args.runs, grid, float(r)) for r in ratios],
+            [transport.cell_drift(float(r), best.params) for r in ratios],
+            [transport.cell_drift(float(r), best_joint.params) for r in ratios],
+        ],
     )
     plot_misfit_curve(args.output / "dem_misfit.png", fit)
     write_figure2(field, args.output / "dem_field", metadata=field.metadata)
