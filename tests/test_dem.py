@@ -258,8 +258,14 @@ def test_dem_smoke_run_samples_a_belt_driven_flow(smoke_run, tmp_path):
         stored.provenance["command"] == "test" and stored.input_deck == run.input_deck
     )
     np.testing.assert_array_equal(stored.intruder_positions, run.intruder_positions)
+    assert (
+        load_run(save_run(stored, tmp_path / "again.npz")).provenance["command"]
+        == "test"
+    )
     again, _ = dem_field(stored)
-    np.testing.assert_allclose(again.Kxx[again.mask], field.Kxx[field.mask], rtol=1e-12)
+    np.testing.assert_allclose(
+        again.Kxx[again.mask], field.Kxx[field.mask], rtol=1e-5
+    )  # stored in float32
     loaded = load_field(save_field(field, tmp_path / "field.vtu"))
     np.testing.assert_allclose(
         loaded.Kxx[loaded.mask], field.Kxx[field.mask], rtol=1e-12

@@ -63,17 +63,27 @@ def write_arrays(
     return path
 
 
-def save_run(run: DEMRun, path: str | os.PathLike, *, command: str = "") -> Path:
+def save_run(
+    run: DEMRun | StoredRun, path: str | os.PathLike, *, command: str | None = None
+) -> Path:
     """Write ``run`` to ``path`` (``.npz``) and its provenance to ``path`` with ``.json``.
+
+    The ensembles are stored in float32 (their statistics need no more), the
+    counts as int32 and the trajectories in float32, which keeps a 300 s run
+    under 1 MB.
 
     Parameters
     ----------
-    run : DEMRun
+    run : DEMRun or StoredRun
+        A finished run, or one read back (to rewrite it).
     path : path-like
-    command : str
-        The command line that regenerates the run, for the provenance.
+    command : str, optional
+        The command line that regenerates the run, for the provenance (a stored
+        run keeps its own unless one is given).
     """
-    provenance = {**run.provenance(), "command": command}
+    provenance = run.provenance() if isinstance(run, DEMRun) else dict(run.provenance)
+    if command is not None or "command" not in provenance:
+        provenance["command"] = command or ""
     arrays: dict[str, np.ndarray] = {
         "times": run.times,
         "x_edges": run.x_edges,
@@ -84,10 +94,13 @@ def save_run(run: DEMRun, path: str | os.PathLike, *, command: str = "") -> Path
         "provenance": np.array(json.dumps(provenance, sort_keys=True)),
     }
     for half, accumulator in enumerate(run.halves or ()):
-        arrays[f"half{half}_count"] = accumulator.count
-        arrays[f"half{half}_mean"] = accumulator.mean
+        arrays[f"half{half}_count"] = accumulator.count.astype(np.int32)
+        arrays[f"half{half}_mean"] = accumulator.mean.astype(np.float32)
         arrays.update(
-            {_moment_key(half, order): accumulator.moments[order] for order in ORDERS}
+            {
+                _moment_key(half, order): accumulator.moments[order].astype(np.float32)
+                for order in ORDERS
+            }
         )
     return write_arrays(path, arrays, provenance)
 
