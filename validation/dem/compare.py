@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from popbal import fit_drag_rate, load_field, load_observations, steady_intruder
-from popbal.closures import DEFAULT_CORRELATION_TIME
+from popbal.closures import DEFAULT_CORRELATION_TIME, DEFAULT_DRAG_RATE
 from popbal.dem import load_run
 from popbal.dem.field import half_fields
 from popbal.dem.intruders import intruder_histogram, intruder_velocity
@@ -105,6 +105,19 @@ def per_run_drag_rates(
     return found
 
 
+def zero_velocity_height(field: Any, x: float) -> float:
+    """Height of the first sign change of ū_x above the belt in the column at ``x``, m (the recirculation's centre line)."""
+    grid = field.grid
+    i = int(np.clip(np.searchsorted(grid.x_edges, x) - 1, 0, grid.shape[0] - 1))
+    ux = field.cell_velocity[0][i][grid.mask[i]]
+    z = grid.z[grid.mask[i]]
+    change = np.flatnonzero(np.diff(np.sign(ux)) != 0)
+    if change.size == 0:
+        return float("nan")
+    k = change[0]
+    return float(z[k] - ux[k] * (z[k + 1] - z[k]) / (ux[k + 1] - ux[k]))
+
+
 def centroid(grid: Any, weights: np.ndarray) -> tuple[float, float]:
     """Mean (x, z) of cell weights (counts or density × area), m."""
     total = weights.sum()
@@ -161,7 +174,8 @@ def main(argv: list[str] | None = None) -> None:
     ]
     best = steady_intruder(field, ratios, c=fit.c, tau=tau)
     best_joint = steady_intruder(field, ratios, c=joint.c, tau=joint.tau)
-    model, model_joint = best.density, best_joint.density
+    paper = steady_intruder(field, ratios, c=DEFAULT_DRAG_RATE, tau=tau)
+    model, model_joint, model_paper = best.density, best_joint.density, paper.density
     transport = IntruderTransport(field)
     uniform = np.where(grid.mask[..., None], 1.0, 0.0) * np.ones(ratios.size)
     with np.load(histogram_path) as data:
@@ -186,6 +200,9 @@ def main(argv: list[str] | None = None) -> None:
                 "intruder_seconds": records[k]["intruder_seconds"],
                 "meeting_fraction": records[k]["meeting_fraction"],
                 "l1_best_c": float(l1_distance(grid, counts[..., k], model[..., k])),
+                "l1_paper_c": float(
+                    l1_distance(grid, counts[..., k], model_paper[..., k])
+                ),
                 "l1_joint": float(
                     l1_distance(grid, counts[..., k], model_joint[..., k])
                 ),
@@ -215,6 +232,9 @@ def main(argv: list[str] | None = None) -> None:
                 "dem_centroid": [dem_x, dem_z],
                 "model_centroid": [model_x, model_z],
                 "centroid_distance": float(np.hypot(dem_x - model_x, dem_z - model_z)),
+                "zero_velocity_height_at_dem_centroid": zero_velocity_height(
+                    field, dem_x
+                ),
             }
         )
 
@@ -224,9 +244,12 @@ def main(argv: list[str] | None = None) -> None:
             f"DEM, s/s̄ = {r:g} ({row['intruder_seconds']:.0f} intruder-s)"
             for r, row in zip(ratios, rows)
         ],
-        [f"popbal, s/s̄ = {r:g}, c = {fit.c:.3g} 1/s, τ = {tau:g} s" for r in ratios],
         [
-            f"popbal, s/s̄ = {r:g}, c = {joint.c:.3g} 1/s, τ = {joint.tau:.3g} s"
+            f"popbal, s/s̄ = {r:g}, the paper's c = {DEFAULT_DRAG_RATE:g} 1/s, τ = {tau:g} s"
+            for r in ratios
+        ],
+        [
+            f"popbal, s/s̄ = {r:g}, best fit c = {fit.c:.3g} 1/s, τ = {tau:g} s"
             for r in ratios
         ],
     ]
@@ -236,14 +259,14 @@ def main(argv: list[str] | None = None) -> None:
         grid,
         [
             list(np.moveaxis(dem_density, -1, 0)),
+            list(np.moveaxis(model_paper, -1, 0)),
             list(np.moveaxis(model, -1, 0)),
-            list(np.moveaxis(model_joint, -1, 0)),
         ],
         titles,
         velocities=[
             [dem_intruder_velocity(args.runs, grid, float(r)) for r in ratios],
+            [transport.cell_drift(float(r), paper.params) for r in ratios],
             [transport.cell_drift(float(r), best.params) for r in ratios],
-            [transport.cell_drift(float(r), best_joint.params) for r in ratios],
         ],
     )
     plot_misfit_curve(args.output / "dem_misfit.png", fit)
@@ -312,15 +335,15 @@ def report(result: dict[str, Any]) -> str:
         f"- Joint fit: c = {joint['c']:.4g} 1/s, τ = {joint['tau']:.4g} s{' (on a search bound)' if joint['on_bound'] else ''}.",
         "",
         (
-            "| s/s̄ | intruder-s | samples | meetings | L1 best c | L1 joint | L1 DEM halves | L1 uniform "
+            "| s/s̄ | intruder-s | samples | meetings | L1 paper's c | L1 best c | L1 joint | L1 DEM halves | L1 uniform "
             "| L1 field halves | 16 mm: L1 best c | 16 mm: DEM halves | 16 mm: uniform |"
         ),
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for row in result["sizes"]:
         lines.append(
             f"| {row['size_ratio']:g} | {row['intruder_seconds']:.0f} | {row['samples']} "
-            f"| {row['meeting_fraction']:.3f} | {row['l1_best_c']:.3f} | {row['l1_joint']:.3f} "
+            f"| {row['meeting_fraction']:.3f} | {row['l1_paper_c']:.3f} | {row['l1_best_c']:.3f} | {row['l1_joint']:.3f} "
             f"| {row['l1_halves']:.3f} | {row['l1_uniform']:.3f} | {row['l1_field_halves']:.3f} "
             f"| {row['l1_blocks_best_c']:.3f} | {row['l1_blocks_halves']:.3f} | {row['l1_blocks_uniform']:.3f} |"
         )
@@ -328,9 +351,9 @@ def report(result: dict[str, Any]) -> str:
         "",
         (
             "| s/s̄ | c fitted to this size alone (1/s) | c per run (seed) | centroid DEM (mm) "
-            "| centroid popbal at best c (mm) | distance (mm) |"
+            "| centroid popbal at best c (mm) | distance (mm) | height of ū_x = 0 at the DEM centroid's x (mm) |"
         ),
-        "|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|",
     ]
     for row in result["sizes"]:
         dem, model = (
@@ -343,7 +366,7 @@ def report(result: dict[str, Any]) -> str:
         lines.append(
             f"| {row['size_ratio']:g} | {row['c_alone']:.3g}{bound} | {per_run} "
             f"| ({dem[0]:.0f}, {dem[1]:.0f}) | ({model[0]:.0f}, {model[1]:.0f}) "
-            f"| {row['centroid_distance'] * 1000:.0f} |"
+            f"| {row['centroid_distance'] * 1000:.0f} | {row['zero_velocity_height_at_dem_centroid'] * 1000:.0f} |"
         )
     lines += [
         "",
@@ -355,7 +378,8 @@ def report(result: dict[str, Any]) -> str:
         "diameter of touching. The bootstrap resamples the 0.02 s samples as if independent, so its interval is too",
         "narrow; the spread of c between runs of different seeds is the honest uncertainty.",
         "",
-        "Figures: `dem_fig3.png` (DEM | popbal at the paper's τ | popbal joint fit), `dem_misfit.png`,",
+        "Figures: `dem_fig3.png` (DEM with the tracked intruder velocity | popbal at the paper's c and τ | popbal",
+        "at the best c; white lines: streamlines of the intruder velocity ū + û), `dem_misfit.png`,",
         "`dem_field/figure2_*.png`.",
         "",
     ]

@@ -1,0 +1,63 @@
+"""The DEM data sets under grids/: provenance complete, histograms consistent with the field and the runs."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from popbal import load_field, load_observations, steady_intruder
+
+GRIDS = Path(__file__).resolve().parents[1] / "grids"
+FIELD = GRIDS / "dem_perpetual_avalanche_124x33.vtu"
+HISTOGRAMS = GRIDS / "dem_intruder_histograms_124x33.npz"
+
+
+@pytest.fixture(scope="module")
+def field():
+    return load_field(FIELD)
+
+
+def test_dem_field_carries_its_provenance_and_checks(field):
+    metadata = field.metadata
+    assert metadata["source"] == "lammps_dem" and metadata["lammps_version"] >= 20250722
+    assert metadata["seed"] == 1 and metadata["duration"] >= 149.9
+    deck = metadata["input_deck"]
+    assert hashlib.sha256(deck.encode()).hexdigest() == metadata["input_deck_sha256"]
+    assert "wall/gran/region" in deck and "fix belt belt move linear -0.19" in deck
+    assert metadata["command"].startswith("python validation/dem/run_cell.py field")
+    checks = metadata["dem"]
+    # the averages of the two halves differ by little more than their standard errors predict
+    assert checks["halves_velocity_difference"] < 2 * checks["halves_expected_velocity_difference"]
+    assert checks["halves_kinetic_pressure_difference"] < 2 * checks["halves_expected_kinetic_pressure_difference"]
+    assert 0.005 < checks["median_inertial_number"] < 0.1  # dense, continuously flowing
+    assert np.all(field.Kxx[field.mask] > 0) and np.all(field.Kzz[field.mask] > 0)
+    assert json.loads(FIELD.with_suffix(".json").read_text())["seed"] == 1
+
+
+def test_dem_histograms_fit_the_field_and_their_runs(field):
+    observations = load_observations(HISTOGRAMS)
+    np.testing.assert_allclose(observations.size_ratios, [1.2, 2.1, 3.4, 4.9])
+    counts = observations.values
+    assert counts.shape == field.shape + (4,) and counts.dtype == np.int32
+    assert not counts[~field.mask].any()
+    record = json.loads(HISTOGRAMS.with_suffix(".json").read_text())
+    for k, size in enumerate(record["sizes"]):
+        assert size["intruder_seconds"] >= 300
+        frames = sum(run["intruders"] * run["provenance"]["n_frames"] for run in size["runs"])
+        outside = sum(run["outside_grid"] for run in size["runs"])
+        assert counts[..., k].sum() + outside == frames
+        assert size["meeting_fraction"] < 0.1
+        for run in size["runs"]:
+            assert hashlib.sha256(run["input_deck"].encode()).hexdigest() == run["input_deck_sha256"]
+    with np.load(HISTOGRAMS) as data:
+        np.testing.assert_array_equal(data["half_counts"].sum(axis=0), counts)
+
+
+def test_popbal_solves_on_the_dem_field(field):
+    density = steady_intruder(field, [1.2, 4.9], c=50.0, tau=0.05).density
+    assert np.all(density >= 0)
+    np.testing.assert_allclose([field.grid.integrate(density[..., k]) for k in (0, 1)], 1.0, rtol=1e-10)
