@@ -118,6 +118,28 @@ def zero_velocity_height(field: Any, x: float) -> float:
     return float(z[k] - ux[k] * (z[k + 1] - z[k]) / (ux[k + 1] - ux[k]))
 
 
+def run_table(runs: Path) -> list[dict[str, Any]]:
+    """Name, intruders, flow time and cost of every DEM run, from the provenance of the run files."""
+    table = []
+    for path in sorted(runs.glob("*.json")):
+        record = json.loads(path.read_text(encoding="utf-8"))
+        if record.get("source") != "lammps_dem":
+            continue
+        table.append(
+            {
+                "run": path.stem,
+                "intruders": record["cell"]["intruders"],
+                "seed": record["seed"],
+                "spin_up": record["spin_up"],
+                "duration": record["duration"],
+                "wall_time": record["wall_time"],
+                "atom_steps_per_second": record["atom_steps_per_second"],
+                "command": record["command"],
+            }
+        )
+    return table
+
+
 def centroid(grid: Any, weights: np.ndarray) -> tuple[float, float]:
     """Mean (x, z) of cell weights (counts or density × area), m."""
     total = weights.sum()
@@ -280,6 +302,7 @@ def main(argv: list[str] | None = None) -> None:
         "fit": fit.to_dict(),
         "joint_fit": joint.to_dict(),
         "sizes": rows,
+        "runs": run_table(args.runs),
         "wall_time": time.perf_counter() - start,
     }
     write_text_atomic(
@@ -367,6 +390,24 @@ def report(result: dict[str, Any]) -> str:
             f"| {row['size_ratio']:g} | {row['c_alone']:.3g}{bound} | {per_run} "
             f"| ({dem[0]:.0f}, {dem[1]:.0f}) | ({model[0]:.0f}, {model[1]:.0f}) "
             f"| {row['centroid_distance'] * 1000:.0f} | {row['zero_velocity_height_at_dem_centroid'] * 1000:.0f} |"
+        )
+    lines += [
+        "",
+        "## Runs (one LAMMPS process each, on one core of the 2-core machine with the other core busy)",
+        "",
+        "| run | intruders (s/s̄ × count) | seed | spin-up + sampled flow (s) | wall time (min) | atom-steps/s |",
+        "|---|---|---|---|---|---|",
+    ]
+    for run in result["runs"]:
+        intruders = (
+            ", ".join(
+                f"{item['size_ratio']:g} × {item['count']}" for item in run["intruders"]
+            )
+            or "none"
+        )
+        lines.append(
+            f"| {run['run']} | {intruders} | {run['seed']} | {run['spin_up']:.0f} + {run['duration']:.0f} "
+            f"| {run['wall_time'] / 60:.1f} | {run['atom_steps_per_second']:.3g} |"
         )
     lines += [
         "",
