@@ -24,11 +24,18 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from scipy import ndimage
 
-from popbal import fit_drag_rate, load_field, load_observations, steady_intruder
+from popbal import (
+    KinematicField,
+    fit_drag_rate,
+    load_field,
+    load_observations,
+    steady_intruder,
+)
 from popbal.closures import DEFAULT_CORRELATION_TIME, DEFAULT_DRAG_RATE
 from popbal.dem import load_run
-from popbal.dem.field import half_fields
+from popbal.dem.field import half_fields, merged_ensemble
 from popbal.dem.intruders import intruder_histogram, intruder_velocity
 from popbal.figure2 import write_figure2
 from popbal.fitting.distances import l1_distance
@@ -42,6 +49,8 @@ ROOT = HERE.parent.parent
 RESULTS = ROOT / "validation" / "results"
 #: Cells per side of the blocks of the coarse L1 distance (4 × 4 cells of 4 mm: 16 mm, 2.4 grains).
 BLOCK = 4
+#: Minimum coverages of the dense-core variants of the fit.
+DENSE_CORES = (0.6, 0.7)
 
 
 def one_file(directory: Path, pattern: str) -> Path:
@@ -140,6 +149,82 @@ def run_table(runs: Path) -> list[dict[str, Any]]:
     return table
 
 
+def peak(grid: Any, density: np.ndarray) -> dict[str, float]:
+    """Position (m) and cell probability of the most probable cell of a density."""
+    i, j = np.unravel_index(np.argmax(density), density.shape)
+    return {
+        "x": float(grid.x[i]),
+        "z": float(grid.z[j]),
+        "probability": float(density[i, j] * grid.cell_area[i, j]),
+    }
+
+
+def kinetic_pressure_profile(field: Any, x: float) -> dict[str, float]:
+    """p = tr K / 2 (m²/s²) in the column at ``x``: lowest bed cell, median over the bed, highest bed cell."""
+    grid = field.grid
+    i = int(np.clip(np.searchsorted(grid.x_edges, x) - 1, 0, grid.shape[0] - 1))
+    column = field.kinetic_pressure[i][grid.mask[i]]
+    return {
+        "x": float(grid.x[i]),
+        "bottom": float(column[0]),
+        "median": float(np.median(column)),
+        "top": float(column[-1]),
+    }
+
+
+def dense_core_fits(
+    field: Any,
+    run: Any,
+    counts: np.ndarray,
+    ratios: np.ndarray,
+    tau: float,
+    minimum: float,
+) -> list[dict[str, Any]]:
+    """c fitted to each size with the model domain cut to cells covered in ≥ ``minimum`` of the frames.
+
+    The observed counts are restricted to the same cells (conditional distributions).
+    """
+    coverage = merged_ensemble(run.halves).count.reshape(field.shape) / run.n_frames
+    labels, _ = ndimage.label(field.mask & (coverage >= minimum))
+    core = labels == 1 + int(np.argmax(np.bincount(labels.ravel())[1:]))
+    stats = {
+        name: getattr(merged_ensemble(run.halves).statistics(), name).reshape(
+            field.shape
+        )
+        for name in ("mean_x", "mean_z", "Kxx", "Kxz", "Kzz")
+    }
+    cut = KinematicField.from_arrays(
+        field.grid.x_edges,
+        field.grid.z_edges,
+        stats["mean_x"],
+        stats["mean_z"],
+        stats["Kxx"],
+        stats["Kxz"],
+        stats["Kzz"],
+        core,
+    )
+    kept = np.where(core[..., None], counts, 0.0)
+    uniform = np.where(core, 1.0, 0.0)
+    found = []
+    for k, ratio in enumerate(ratios):
+        fit = fit_drag_rate(
+            cut, ratio, kept[..., k], c_bounds=(0.1, 1e4), tau=tau, n_bootstrap=0
+        )
+        density = steady_intruder(cut, ratio, c=fit.c, tau=tau).density
+        found.append(
+            {
+                "minimum_coverage": minimum,
+                "cells": int(core.sum()),
+                "kept_fraction": float(kept[..., k].sum() / counts[..., k].sum()),
+                "c": fit.c,
+                "on_bound": bool(fit.on_bound),
+                "l1": float(l1_distance(cut.grid, kept[..., k], density)),
+                "l1_uniform": float(l1_distance(cut.grid, kept[..., k], uniform)),
+            }
+        )
+    return found
+
+
 def centroid(grid: Any, weights: np.ndarray) -> tuple[float, float]:
     """Mean (x, z) of cell weights (counts or density × area), m."""
     total = weights.sum()
@@ -211,6 +296,10 @@ def main(argv: list[str] | None = None) -> None:
     )
     area = grid.cell_area[..., None]
 
+    cores = {
+        minimum: dense_core_fits(field, run, counts, ratios, tau, minimum)
+        for minimum in DENSE_CORES
+    }
     rows = []
     for k, ratio in enumerate(ratios):
         dem_x, dem_z = centroid(grid, counts[..., k])
@@ -257,6 +346,11 @@ def main(argv: list[str] | None = None) -> None:
                 "zero_velocity_height_at_dem_centroid": zero_velocity_height(
                     field, dem_x
                 ),
+                "paper_c_peak": peak(grid, model_paper[..., k]),
+                "kinetic_pressure_at_dem_centroid": kinetic_pressure_profile(
+                    field, dem_x
+                ),
+                "dense_core": [cores[minimum][k] for minimum in DENSE_CORES],
             }
         )
 
@@ -391,6 +485,35 @@ def report(result: dict[str, Any]) -> str:
             f"| ({dem[0]:.0f}, {dem[1]:.0f}) | ({model[0]:.0f}, {model[1]:.0f}) "
             f"| {row['centroid_distance'] * 1000:.0f} | {row['zero_velocity_height_at_dem_centroid'] * 1000:.0f} |"
         )
+    lines += [
+        "",
+        (
+            "| s/s̄ | peak of popbal at the paper's c: (x, z) mm, probability | p = tr K/2 at the DEM centroid's x: "
+            "lowest / median / highest bed cell (1e-3 m²/s²) |"
+        ),
+        "|---|---|---|",
+    ]
+    for row in result["sizes"]:
+        top, p = row["paper_c_peak"], row["kinetic_pressure_at_dem_centroid"]
+        lines.append(
+            f"| {row['size_ratio']:g} | ({1000 * top['x']:.0f}, {1000 * top['z']:.0f}), {top['probability']:.3f} "
+            f"| {1000 * p['bottom']:.2f} / {1000 * p['median']:.2f} / {1000 * p['top']:.2f} (x = {1000 * p['x']:.0f} mm) |"
+        )
+    lines += [
+        "",
+        "**Dense core only.** The model domain cut to the cells covered by a grain in at least 60 % or 70 % of the",
+        "frames (the dilute surface layer removed), the observed counts restricted to the same cells:",
+        "",
+        "| s/s̄ | minimum coverage | cells | counts kept | c fitted alone (1/s) | L1 at that c | L1 uniform |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for row in result["sizes"]:
+        for core in row["dense_core"]:
+            bound = " (bound)" if core["on_bound"] else ""
+            lines.append(
+                f"| {row['size_ratio']:g} | {core['minimum_coverage']:g} | {core['cells']} | {core['kept_fraction']:.3f} "
+                f"| {core['c']:.3g}{bound} | {core['l1']:.3f} | {core['l1_uniform']:.3f} |"
+            )
     lines += [
         "",
         "## Runs (one LAMMPS process each, on one core of the 2-core machine with the other core busy)",
