@@ -207,37 +207,18 @@ def run_cell(
             chunk = max(round(1.0 / cell.timestep), 1)
             done = 0
             while done < spin_steps:
-                steps = min(chunk, spin_steps - done)
-                lmp.command(f"run {steps} pre {'yes' if done == 0 else 'no'} post no")
-                done += steps
-                bar.update(steps * cell.timestep)
+                done = _advance(
+                    lmp, min(chunk, spin_steps - done), done, n_atoms, cell, bar
+                )
             halves = (
                 (EnsembleAccumulator(n_cells), EnsembleAccumulator(n_cells))
                 if sample_field
                 else None
             )
-            ids, kinds, radius = _atoms(lmp, ("id", "type", "radius"))
-            intruder_ids = np.sort(ids[kinds == INTRUDER]).astype(np.int64)
-            positions = np.zeros((n_frames, intruder_ids.size, 2), np.float32)
+            positions = np.zeros((n_frames, cell.n_intruders, 2), np.float32)
             for frame in range(n_frames):
-                lmp.command(
-                    f"run {steps_per_sample} pre {'yes' if done == 0 else 'no'} post no"
-                )
-                done += steps_per_sample
-                bar.update(steps_per_sample * cell.timestep)
-                if int(lmp.get_natoms()) != n_atoms:
-                    raise RuntimeError(
-                        f"LAMMPS lost {n_atoms - int(lmp.get_natoms())} atoms at t = {done * cell.timestep:.3f} s: "
-                        "a grain left the cell (check the contact parameters and the time step)"
-                    )
-                ids, kinds, radius, x, v, omega = _atoms(
-                    lmp, ("id", "type", "radius", "x", "v", "omega")
-                )
-                xz = x[:, :2] - np.array([0.0, cell.belt_top])
-                rows = np.flatnonzero(kinds == INTRUDER)
-                intruder_rows = rows[
-                    np.argsort(ids[rows])
-                ]  # intruder ids are fixed: sorted rows match them
+                done = _advance(lmp, steps_per_sample, done, n_atoms, cell, bar)
+                kinds, radius, xz, v, omega, intruder_rows = _snapshot(lmp, cell)
                 positions[frame] = xz[intruder_rows]
                 if halves is not None:
                     grains = kinds != BELT
@@ -245,8 +226,8 @@ def run_cell(
                         x_edges,
                         z_edges,
                         xz[grains],
-                        v[grains, :2],
-                        omega[grains, 2],
+                        v[grains],
+                        omega[grains],
                         radius[grains],
                     )
                     halves[0 if 2 * frame < n_frames else 1].add(*samples)
@@ -275,6 +256,34 @@ def run_cell(
         atom_steps_per_second=n_atoms * done / wall,
         input_deck=input_deck(cell),
     )
+
+
+def _advance(
+    lmp: Any, steps: int, done: int, n_atoms: int, cell: DEMCell, bar: tqdm
+) -> int:
+    """Run ``steps`` more steps (setting up on the first run only); return the steps done so far."""
+    lmp.command(f"run {steps} pre {'yes' if done == 0 else 'no'} post no")
+    done += steps
+    bar.update(steps * cell.timestep)
+    if int(lmp.get_natoms()) != n_atoms:
+        raise RuntimeError(
+            f"LAMMPS lost {n_atoms - int(lmp.get_natoms())} atoms at t = {done * cell.timestep:.3f} s: "
+            "a grain left the cell (check the contact parameters and the time step)"
+        )
+    return done
+
+
+def _snapshot(lmp: Any, cell: DEMCell) -> tuple[np.ndarray, ...]:
+    """Atom types, radii (m), centres in popbal's (x, z) (m), velocities (m/s), spins (rad/s), intruder rows.
+
+    The intruder rows are sorted by atom id, which is fixed, so they follow each intruder through the run.
+    """
+    ids, kinds, radius, x, v, omega = _atoms(
+        lmp, ("id", "type", "radius", "x", "v", "omega")
+    )
+    xz = x[:, :2] - np.array([0.0, cell.belt_top])
+    rows = np.flatnonzero(kinds == INTRUDER)
+    return kinds, radius, xz, v[:, :2], omega[:, 2], rows[np.argsort(ids[rows])]
 
 
 def _atoms(lmp: Any, names: tuple[str, ...]) -> list[np.ndarray]:
