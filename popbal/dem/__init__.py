@@ -15,7 +15,7 @@ from popbal.dem.intruders import (
     meeting_fraction,
     save_observations,
 )
-from popbal.dem.run import DEMRun, default_edges, load_lammps, run_cell
+from popbal.dem.run import DEMRun, RunSamples, default_edges, load_lammps, run_cell
 from popbal.dem.script import input_deck, write_input
 from popbal.dem.storage import StoredRun, load_run, save_run
 
@@ -25,6 +25,7 @@ __all__ = [
     "DEMRun",
     "IntruderHistogram",
     "IntruderSet",
+    "RunSamples",
     "StoredRun",
     "default_edges",
     "dem_field",

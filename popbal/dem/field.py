@@ -157,7 +157,7 @@ def dem_field(
         )
     if not 0 < min_coverage < 1:
         raise ValueError(f"min_coverage must lie in (0, 1), got {min_coverage!r}")
-    provenance = run.provenance() if isinstance(run, DEMRun) else dict(run.provenance)
+    provenance = dict(run.provenance)
     cell = provenance["cell"]
     shape = (run.x_edges.size - 1, run.z_edges.size - 1)
     stats = _grid_statistics(merged_ensemble(run.halves).statistics(), shape)

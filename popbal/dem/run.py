@@ -67,14 +67,11 @@ def default_edges(
 
 
 @dataclass(frozen=True, eq=False)
-class DEMRun:
-    """What a DEM run measured.
+class RunSamples:
+    """What every DEM run holds, just finished (:class:`DEMRun`) or read back (:class:`popbal.dem.StoredRun`).
 
     Attributes
     ----------
-    cell : DEMCell
-    duration, spin_up, sample_interval : float
-        Sampled flow time, settling time before it, time between samples, s.
     times : ndarray, shape (n_frames,)
         Sample times after the spin-up, s.
     x_edges, z_edges : ndarray
@@ -85,29 +82,16 @@ class DEMRun:
         Intruder centres (x, z), m.
     intruder_ratios : ndarray, shape (n_intruders,)
         Their diameters over the mean bulk diameter.
-    lammps_version : int
-        LAMMPS version as YYYYMMDD.
-    wall_time : float
-        Seconds of wall-clock time, spin-up included.
-    atom_steps_per_second : float
-        Throughput of the whole run.
     input_deck : str
         The LAMMPS commands that were run before the stepping.
     """
 
-    cell: DEMCell
-    duration: float
-    spin_up: float
-    sample_interval: float
     times: np.ndarray
     x_edges: np.ndarray
     z_edges: np.ndarray
     halves: tuple[EnsembleAccumulator, EnsembleAccumulator] | None
     intruder_positions: np.ndarray
     intruder_ratios: np.ndarray
-    lammps_version: int
-    wall_time: float
-    atom_steps_per_second: float
     input_deck: str
 
     @property
@@ -115,6 +99,33 @@ class DEMRun:
         """Number of samples taken."""
         return int(self.times.size)
 
+
+@dataclass(frozen=True, eq=False)
+class DEMRun(RunSamples):
+    """What a DEM run measured (the samples of :class:`RunSamples`, and how they were made).
+
+    Attributes
+    ----------
+    cell : DEMCell
+    duration, spin_up, sample_interval : float
+        Sampled flow time, settling time before it, time between samples, s.
+    lammps_version : int
+        LAMMPS version as YYYYMMDD.
+    wall_time : float
+        Seconds of wall-clock time, spin-up included.
+    atom_steps_per_second : float
+        Throughput of the whole run.
+    """
+
+    cell: DEMCell
+    duration: float
+    spin_up: float
+    sample_interval: float
+    lammps_version: int
+    wall_time: float
+    atom_steps_per_second: float
+
+    @property
     def provenance(self) -> dict[str, Any]:
         """Everything needed to say where the data came from and to run it again."""
         return {

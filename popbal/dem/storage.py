@@ -18,28 +18,16 @@ from typing import Any
 
 import numpy as np
 
-from popbal.dem.run import DEMRun
+from popbal.dem.run import DEMRun, RunSamples
 from popbal.io.atomic import write_atomic, write_text_atomic
 from popbal.piv.ensemble import ORDERS, EnsembleAccumulator
 
 
 @dataclass(frozen=True, eq=False)
-class StoredRun:
-    """A DEM run read back from its file (see :class:`popbal.dem.run.DEMRun` for the attributes)."""
+class StoredRun(RunSamples):
+    """A DEM run read back from its file: the samples of :class:`RunSamples` and the provenance record."""
 
-    times: np.ndarray
-    x_edges: np.ndarray
-    z_edges: np.ndarray
-    halves: tuple[EnsembleAccumulator, EnsembleAccumulator] | None
-    intruder_positions: np.ndarray
-    intruder_ratios: np.ndarray
-    input_deck: str
     provenance: dict[str, Any]
-
-    @property
-    def n_frames(self) -> int:
-        """Number of samples taken."""
-        return int(self.times.size)
 
 
 def _moment_key(half: int, order: tuple[int, int]) -> str:
@@ -81,7 +69,7 @@ def save_run(
         The command line that regenerates the run, for the provenance (a stored
         run keeps its own unless one is given).
     """
-    provenance = run.provenance() if isinstance(run, DEMRun) else dict(run.provenance)
+    provenance = dict(run.provenance)
     if command is not None or "command" not in provenance:
         provenance["command"] = command or ""
     arrays: dict[str, np.ndarray] = {
