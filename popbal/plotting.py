@@ -9,11 +9,11 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt
-import numpy as np
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
 
-from popbal.fields.grid import RectilinearGrid
-from popbal.io.atomic import write_atomic
+from popbal.fields.grid import RectilinearGrid  # noqa: E402
+from popbal.io.atomic import write_atomic  # noqa: E402
 
 
 def plot_density_panels(
