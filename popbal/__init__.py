@@ -42,7 +42,7 @@ from popbal.mixture import (
 from popbal.operator import IntruderTransport
 from popbal.piv import ImageTransform, PIVReport, field_from_piv
 from popbal.sweep import SweepResult, run_sweep
-from popbal.solvers import IntruderDensity, IntruderEvolution, IntruderPDE, evolve_intruder, steady_intruder
+from popbal.solvers import IllConditionedSteadyState, IntruderDensity, IntruderEvolution, IntruderPDE, evolve_intruder, steady_intruder
 
 try:
     __version__ = version("popbal")
@@ -50,6 +50,7 @@ except PackageNotFoundError:  # running from a source tree that is not installed
     __version__ = "0.0.0+unknown"
 
 __all__ = [
+    "IllConditionedSteadyState",
     "DEMCell",
     "IntruderSet",
     "dem_field",

@@ -2,10 +2,11 @@
 
 from popbal.solvers.pypde import IntruderPDE
 from popbal.solvers.results import IntruderDensity
-from popbal.solvers.steady import stationary_distribution, steady_intruder
+from popbal.solvers.steady import IllConditionedSteadyState, stationary_distribution, steady_intruder
 from popbal.solvers.transient import IntruderEvolution, evolve_intruder
 
 __all__ = [
+    "IllConditionedSteadyState",
     "IntruderDensity",
     "IntruderEvolution",
     "IntruderPDE",
