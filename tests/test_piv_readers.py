@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from popbal.piv import PIVFormatError, field_from_piv, npz, openpiv, pivlab
+from popbal.piv.synthetic import write_synthetic_piv
 
 PIVLAB_HEADER = (
     "PIVlab by W.Th. & E.J.S., ASCII chart output - 14-Mar-2017\n"
@@ -183,3 +184,64 @@ def test_missing_sources(tmp_path) -> None:
         field_from_piv([tmp_path / "nope.txt"], "openpiv")
     with pytest.raises(ValueError, match="unknown PIV format 'davis'"):
         field_from_piv(tmp_path, "davis")
+
+
+def test_pivlab_rows_short_of_the_header_columns_are_refused(tmp_path) -> None:
+    # the header names x, y, u, v, Vector type; every row lost its last column, so rejected vectors would count
+    header = PIVLAB_HEADER.rsplit("\n", 2)[0] + "\nx [px],y [px],u [px/frame],v [px/frame],Vector type [-]\n"
+    rows = [row.rsplit(",", 2)[0] for row in lattice_rows()]
+    write_pivlab(tmp_path / "PIVlab_0001.txt", rows, header=header)
+    with pytest.raises(
+        PIVFormatError,
+        match=r"PIVlab_0001.txt:4: expected 5 columns \(x \[px\], .*, Vector type \[-\]\) as named on line 3, found 4",
+    ):
+        list(pivlab.read_frames(tmp_path / "PIVlab_0001.txt"))
+
+
+def test_space_separated_pivlab_header_names_its_columns(tmp_path) -> None:
+    header = "x [px] y [px] u [px/frame] v [px/frame] Vector type [-] vorticity [1/frame]\n"
+    rows = [row.replace(",", " ") for row in lattice_rows(types=[1, 2, 1, 1, 1, 1])]
+    write_pivlab(tmp_path / "frame.txt", rows, header=header)
+    (frame,) = pivlab.read_frames(tmp_path / "frame.txt")
+    assert frame.valid.tolist() == [True, False, True, True, True, True]
+
+
+def openpiv_series(directory, suffix=".txt", n_frames=30):
+    """A synthetic OpenPIV series in pixels, with the files renamed to ``suffix``."""
+    truth = write_synthetic_piv(directory, n_frames, "openpiv", shape=(24, 8), rng=5)
+    for path in truth.files:
+        path.rename(path.with_suffix(suffix))
+    return truth
+
+
+@pytest.mark.parametrize("suffix", [".txt", ".vec"])
+def test_auto_format_reads_an_openpiv_folder_as_openpiv(tmp_path, suffix) -> None:
+    truth = openpiv_series(tmp_path, suffix)
+    field, report = field_from_piv(tmp_path, transform=truth.transform, min_samples=5)
+    assert field.metadata["format"] == "openpiv" and report.n_files == 30
+    named, named_report = field_from_piv(tmp_path, "openpiv", transform=truth.transform, min_samples=5)
+    assert np.array_equal(report.counts, named_report.counts)
+    assert np.array_equal(report.kinetic_stress[0], named_report.kinetic_stress[0], equal_nan=True)
+    # rejected vectors carry wild values (synthetic.py): had flags been ignored, K_xx would be far larger
+    assert np.nanmax(report.kinetic_stress[0]) < 10 * np.nanmax(truth.Kxx)
+
+
+def test_named_format_contradicted_by_the_header_is_refused(tmp_path) -> None:
+    openpiv_series(tmp_path / "openpiv", n_frames=2)
+    with pytest.raises(PIVFormatError, match=r"is that of an OpenPIV file, but format='pivlab' was given"):
+        field_from_piv(tmp_path / "openpiv", "pivlab")
+    write_pivlab(tmp_path / "PIVlab_0001.txt", lattice_rows())
+    with pytest.raises(PIVFormatError, match=r"PIVlab_0001.txt:1: .* a PIVlab file, but format='openpiv'"):
+        list(openpiv.read_frames(tmp_path / "PIVlab_0001.txt"))
+
+
+def test_auto_format_needs_a_header_and_one_format(tmp_path) -> None:
+    (tmp_path / "bare").mkdir()
+    write_pivlab(tmp_path / "bare" / "frame.txt", lattice_rows(), header="")
+    with pytest.raises(PIVFormatError, match=r"frame.txt:1: cannot tell the PIV format: the file has no header"):
+        field_from_piv(tmp_path / "bare")
+    mixed = tmp_path / "mixed"
+    openpiv_series(mixed, n_frames=2)
+    write_pivlab(mixed / "zz.txt", lattice_rows())
+    with pytest.raises(PIVFormatError, match=r"zz.txt: a PIVlab file, but .* is an OpenPIV file"):
+        field_from_piv(mixed)

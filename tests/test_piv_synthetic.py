@@ -100,8 +100,8 @@ def test_report_cell_data_round_trips_through_vtk(ensemble, tmp_path) -> None:
 
 
 def test_min_samples_must_allow_a_variance(tmp_path) -> None:
-    write_synthetic_piv(tmp_path, 3, "npz", rng=1)
+    truth = write_synthetic_piv(tmp_path, 3, "npz", rng=1)
     with pytest.raises(ValueError, match="min_samples must be an integer ≥ 2"):
         field_from_piv(tmp_path, "npz", min_samples=1)
     with pytest.raises(ValueError, match="no cell has 50 valid samples .* most any cell has is 3"):
-        field_from_piv(tmp_path, "npz", min_samples=50)
+        field_from_piv(tmp_path, "npz", transform=truth.transform, min_samples=50)

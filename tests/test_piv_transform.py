@@ -48,3 +48,33 @@ def test_rotated_camera_needs_explicit_bins_and_recovers_the_flow(tmp_path) -> N
     )
     z = (report.mean_velocity[0] - truth.ux) / report.velocity_standard_error[0]
     assert report.mask.all() and np.mean(z**2) < 1.5  # binned exactly where written: errors are sampling errors
+
+
+def test_pixel_units_without_a_transform_are_refused(tmp_path) -> None:
+    truth = write_synthetic_piv(tmp_path, 3, "pivlab", shape=(24, 8), rng=3)
+    with pytest.raises(ValueError, match=r"look like pixel units\. Pass transform=ImageTransform\.from_pixels\("):
+        field_from_piv(tmp_path, min_samples=2)
+    field, _ = field_from_piv(tmp_path, transform=truth.transform, min_samples=2)
+    assert np.ptp(field.grid.x_edges) < 1.0
+    # an explicit transform, even the identity, is the user's word that the units are right
+    field, _ = field_from_piv(tmp_path, transform=ImageTransform(), min_samples=2)
+    assert np.ptp(field.grid.x_edges) > 10.0
+
+
+def transform_coordinates(x, y, u, v):
+    """What OpenPIV's ``tools.transform_coordinates`` does to its (rows, columns) arrays."""
+    return x, y[::-1, :], u, -v
+
+
+def test_openpiv_flip_reproduces_transform_coordinates(rng) -> None:
+    # OpenPIV's grid: rows downwards from a half window, columns to the right
+    x, y = np.meshgrid(16.0 + 32.0 * np.arange(7), 16.0 + 32.0 * np.arange(5))
+    u, v = rng.normal(size=(2, 5, 7))
+    fx, fy, fu, fv = transform_coordinates(x, y, u, v)
+    transform = ImageTransform.openpiv_flip(y, length_scale=5e-4, velocity_scale=0.5)
+    xs, zs = transform.positions(x.ravel(), y.ravel())
+    assert np.allclose(xs, 5e-4 * fx.ravel()) and np.allclose(zs, 5e-4 * fy.ravel())
+    ux, uz = transform.velocities(u.ravel(), v.ravel())
+    assert np.allclose(ux, 0.5 * fu.ravel()) and np.allclose(uz, 0.5 * fv.ravel())
+    with pytest.raises(ValueError, match="finite y positions"):
+        ImageTransform.openpiv_flip([])

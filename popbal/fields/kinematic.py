@@ -152,14 +152,15 @@ class KinematicField:
         return cls(grid, ux_face, uz_face, Kxx, Kxz, Kzz, metadata=metadata)
 
     @classmethod
-    def from_piv(cls, source, format: str = "pivlab", **options: Any):
+    def from_piv(cls, source, format: str = "auto", **options: Any):
         """Reduce a PIV time series to a field; see :func:`popbal.piv.field_from_piv`.
 
         Parameters
         ----------
         source : path-like or sequence of path-like
             A directory, one file, or a list of files of instantaneous vector fields.
-        format : {"pivlab", "openpiv", "npz"}
+        format : {"auto", "pivlab", "openpiv", "npz"}
+            ``"auto"`` reads the format from the files' headers.
         **options
             ``transform``, ``min_samples``, ``x_edges``, ``z_edges``, ``metadata``, ``progress``.
 
@@ -169,7 +170,7 @@ class KinematicField:
         report : popbal.piv.PIVReport
             Per-cell sample counts, standard errors of ū and K, the mask and the projection.
         """
-        from popbal.piv import field_from_piv
+        from popbal.piv.field import field_from_piv  # popbal.piv.field builds on this module
 
         return field_from_piv(source, format, **options)
 

@@ -75,7 +75,12 @@ class Frame:
 
 
 def parse_table(
-    path: Path, lines: Sequence[str], first_line: int, columns: Sequence[str], delimiter: str | None
+    path: Path,
+    lines: Sequence[str],
+    first_line: int,
+    columns: Sequence[str],
+    delimiter: str | None,
+    named_on: int | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Numbers of a delimited text table, with errors naming the file and line.
 
@@ -91,6 +96,8 @@ def parse_table(
         Names of the expected columns; every row must have exactly this many.
     delimiter : str or None
         Column separator; ``None`` splits on whitespace.
+    named_on : int, optional
+        1-based line of the header that names ``columns`` (for messages).
 
     Returns
     -------
@@ -106,21 +113,28 @@ def parse_table(
     except ValueError:
         table = None
     if table is None or table.shape[1] != len(columns):
-        _raise_first_bad_row(path, rows, line_numbers, columns, delimiter)
+        _raise_first_bad_row(path, rows, line_numbers, columns, delimiter, named_on)
     return table, line_numbers
 
 
 def _raise_first_bad_row(
-    path: Path, rows: Sequence[str], line_numbers: np.ndarray, columns: Sequence[str], delimiter: str | None
+    path: Path,
+    rows: Sequence[str],
+    line_numbers: np.ndarray,
+    columns: Sequence[str],
+    delimiter: str | None,
+    named_on: int | None,
 ) -> None:
     """Find the row that the fast parser rejected and raise an error naming its line."""
     expected = len(columns)
+    source = "" if named_on is None else f" as named on line {named_on}"
     for line, row in zip(line_numbers, rows):
         fields = row.split(delimiter)
         if len(fields) != expected:
             hint = " (truncated row?)" if len(fields) < expected else ""
             raise PIVFormatError(
-                f"{path}:{line}: expected {expected} columns ({', '.join(columns)}), found {len(fields)}{hint}"
+                f"{path}:{line}: expected {expected} columns ({', '.join(columns)}){source}, "
+                f"found {len(fields)}{hint}"
             )
         for column, text in enumerate(fields, start=1):
             try:

@@ -19,8 +19,8 @@ import numpy as np
 
 from popbal.piv.frames import MASKED, VALID, Frame, PIVFormatError
 
-#: File-name pattern of stacks in a directory.
-PATTERN = "*.npz"
+#: File-name patterns of stacks in a directory.
+PATTERNS = ("*.npz",)
 
 _REQUIRED = ("x", "y", "u", "v")
 _OPTIONAL = ("flags", "mask")

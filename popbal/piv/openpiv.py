@@ -1,6 +1,7 @@
 """OpenPIV text output: ``# x y u v flags mask`` header, then six tab-separated columns.
 
-This is what ``openpiv.tools.save`` writes. ``flags`` is 0 for a valid vector,
+This is what ``openpiv.tools.save`` writes, to ``.txt`` files or, as in the
+OpenPIV tutorials, ``.vec`` files. ``flags`` is 0 for a valid vector,
 1 for one rejected by validation and 2 for one interpolated in its place;
 ``mask`` is 1 inside the image mask (where OpenPIV fills u = v = 0). Only
 vectors with both zero, and finite u and v, are valid.
@@ -14,10 +15,11 @@ from pathlib import Path
 
 import numpy as np
 
+from popbal.piv.detect import require_text_format
 from popbal.piv.frames import MASKED, VALID, Frame, guess_delimiter, parse_table, read_lines
 
-#: File-name pattern of OpenPIV outputs in a directory.
-PATTERN = "*.txt"
+#: File-name patterns of OpenPIV outputs in a directory.
+PATTERNS = ("*.txt", "*.vec")
 
 COLUMNS = ("x", "y", "u", "v", "flags", "mask")
 
@@ -35,9 +37,15 @@ def read_frames(path: str | os.PathLike) -> Iterator[Frame]:
     Frame
         Positions and velocities in the file's units (OpenPIV writes px and
         px/s before scaling, m and m/s after ``openpiv.scaling.uniform``).
+
+    Raises
+    ------
+    PIVFormatError
+        If the header is PIVlab's, or a row does not have the six columns.
     """
     path = Path(path)
     lines = read_lines(path)
+    require_text_format(path, lines, "openpiv")
     n_header = next((k for k, line in enumerate(lines) if not line.lstrip().startswith("#")), len(lines))
     data = lines[n_header:]
     first_row = next((line for line in data if line.strip()), "")

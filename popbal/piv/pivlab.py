@@ -19,11 +19,13 @@ are not measurements and would bias the fluctuations low.
 from __future__ import annotations
 
 import os
+import re
 from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 
+from popbal.piv.detect import MAX_HEADER_LINES, require_text_format
 from popbal.piv.frames import (
     MASKED,
     VALID,
@@ -35,30 +37,33 @@ from popbal.piv.frames import (
     read_lines,
 )
 
-#: File-name pattern of PIVlab exports in a directory.
-PATTERN = "*.txt"
+#: File-name patterns of PIVlab exports in a directory.
+PATTERNS = ("*.txt",)
 
-_MAX_HEADER_LINES = 3
+#: One column name of a whitespace-separated header: words, then a unit in brackets.
+_SPACED_NAME = re.compile(r"[^\s\[\]][^\[\]]*?\s*\[[^\]]*\]")
 
 
 def _header_length(path: Path, lines: list[str]) -> int:
     """Number of header lines: those before the first row that starts with a number."""
-    for k, line in enumerate(lines[: _MAX_HEADER_LINES + 1]):
+    for k, line in enumerate(lines[: MAX_HEADER_LINES + 1]):
         first = line.strip().split(guess_delimiter(line))[0] if line.strip() else ""
         if first and is_number(first):
             return k
     raise PIVFormatError(
-        f"{path}: not a PIVlab ASCII export: no numeric row within the first {_MAX_HEADER_LINES + 1} lines"
+        f"{path}: not a PIVlab ASCII export: no numeric row within the first {MAX_HEADER_LINES + 1} lines"
     )
 
 
-def _column_names(header: list[str], n_columns: int) -> list[str]:
-    """Column names from the last header line if it names them, else x, y, u, v, column 5, ..."""
-    if header:
-        names = [name.strip() for name in header[-1].split(guess_delimiter(header[-1]))]
-        if len(names) == n_columns and names[0].lower().startswith("x"):
-            return names
-    return ["x", "y", "u", "v"] + [f"column {k}" for k in range(5, n_columns + 1)]
+def _header_columns(header: list[str]) -> list[str] | None:
+    """Column names if the last header line names them (it starts with ``x``), else ``None``."""
+    if not header or not header[-1].strip().lower().startswith("x"):
+        return None
+    line = header[-1].strip()
+    delimiter = guess_delimiter(line)
+    if delimiter is None and "[" in line:
+        return _SPACED_NAME.findall(line)
+    return [name.strip() for name in line.split(delimiter)]
 
 
 def read_frames(path: str | os.PathLike) -> Iterator[Frame]:
@@ -75,20 +80,30 @@ def read_frames(path: str | os.PathLike) -> Iterator[Frame]:
         Positions and velocities in the file's units (px and px/frame unless
         PIVlab was calibrated, then m and m/s); NaN, masked (type 0) and
         interpolated (type 2) vectors are invalid.
+
+    Raises
+    ------
+    PIVFormatError
+        If the header is OpenPIV's, or a row has another number of columns than
+        the header names (or, without column names, than the first row); the
+        message names the file and line.
     """
     path = Path(path)
     lines = read_lines(path)
+    require_text_format(path, lines, "pivlab")
     n_header = _header_length(path, lines)
     data = lines[n_header:]
     first_row = next(line for line in data if line.strip())
     delimiter = guess_delimiter(first_row)
-    n_columns = len(first_row.split(delimiter))
-    if n_columns < 4:
-        raise PIVFormatError(
-            f"{path}:{n_header + 1}: a PIVlab row needs at least 4 columns (x, y, u, v), found {n_columns}"
-        )
-    columns = _column_names(lines[:n_header], n_columns)
-    table, line_numbers = parse_table(path, data, n_header + 1, columns, delimiter)
+    columns = _header_columns(lines[:n_header])
+    named_on = n_header if columns else None
+    where = f"{n_header}: the header names" if columns else f"{n_header + 1}: found"
+    if columns is None:
+        n_columns = len(first_row.split(delimiter))
+        columns = ["x", "y", "u", "v"] + [f"column {k}" for k in range(5, n_columns + 1)]
+    if len(columns) < 4:
+        raise PIVFormatError(f"{path}:{where} {len(columns)} columns; a PIVlab row needs at least 4 (x, y, u, v)")
+    table, line_numbers = parse_table(path, data, n_header + 1, columns, delimiter, named_on)
     x, y, u, v = table[:, 0], table[:, 1], table[:, 2], table[:, 3]
     valid = np.isfinite(u) & np.isfinite(v)
     type_column = next((k for k, name in enumerate(columns) if name.lower().startswith("vector type")), None)

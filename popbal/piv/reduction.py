@@ -15,12 +15,13 @@ from tqdm.auto import tqdm
 
 from popbal.checks import require_choice
 from popbal.piv import npz, openpiv, pivlab
+from popbal.piv.detect import common_format
 from popbal.piv.ensemble import CellStatistics, EnsembleAccumulator
 from popbal.piv.frames import Frame, PIVFormatError
 from popbal.piv.transform import ImageTransform
 
-#: Supported PIV file formats.
-PIVFormat = Literal["pivlab", "openpiv", "npz"]
+#: Supported PIV file formats, and ``"auto"``: the format the files' headers name.
+PIVFormat = Literal["auto", "pivlab", "openpiv", "npz"]
 PIV_FORMATS: tuple[str, ...] = get_args(PIVFormat)
 _READERS: dict[str, ModuleType] = {"pivlab": pivlab, "openpiv": openpiv, "npz": npz}
 
@@ -29,8 +30,29 @@ _POSITION_TOLERANCE = 1e-6
 
 
 def reader(format: str) -> ModuleType:
-    """The reader module of ``format`` (``read_frames(path)``, ``PATTERN``)."""
-    return _READERS[require_choice("PIV format", format, PIV_FORMATS)]
+    """The reader module of a file format (``read_frames(path)``, ``PATTERNS``)."""
+    return _READERS[require_choice("PIV file format", format, tuple(_READERS))]
+
+
+def _patterns(format: str) -> tuple[str, ...]:
+    """File-name patterns of ``format`` in a directory (all formats' for ``"auto"``)."""
+    if require_choice("PIV format", format, PIV_FORMATS) == "auto":
+        return tuple(dict.fromkeys(pattern for module in _READERS.values() for pattern in module.PATTERNS))
+    return reader(format).PATTERNS
+
+
+def resolve_format(files: Sequence[Path], format: str) -> str:
+    """``format``, or for ``"auto"`` the one format the headers of ``files`` name.
+
+    Raises
+    ------
+    PIVFormatError
+        For ``"auto"``, if a file has no header naming its format or the files
+        are in different formats.
+    """
+    if require_choice("PIV format", format, PIV_FORMATS) == "auto":
+        return common_format(files)
+    return format
 
 
 def _natural_key(path: Path) -> list[int | str]:
@@ -45,15 +67,17 @@ def piv_files(source: str | os.PathLike | Sequence[str | os.PathLike], format: s
     ----------
     source : path-like or sequence of path-like
         A directory (every file matching the format's pattern), one file, or a list of files.
-    format : {"pivlab", "openpiv", "npz"}
+    format : {"auto", "pivlab", "openpiv", "npz"}
+        Selects the file-name patterns of a directory (all of them for ``"auto"``).
     """
-    pattern = reader(format).PATTERN
+    patterns = _patterns(format)
     if isinstance(source, (str, os.PathLike)):
         path = Path(source)
         if path.is_dir():
-            files = sorted(path.glob(pattern), key=_natural_key)
+            files = sorted({item for pattern in patterns for item in path.glob(pattern)}, key=_natural_key)
             if not files:
-                raise FileNotFoundError(f"no {format} files ({pattern}) in the directory {path}")
+                what = "PIV" if format == "auto" else format
+                raise FileNotFoundError(f"no {what} files ({', '.join(patterns)}) in the directory {path}")
             return files
         files = [path]
     else:

@@ -19,6 +19,7 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from popbal.checks import require_positive
 
@@ -80,6 +81,38 @@ class ImageTransform:
         scale = require_positive("metres_per_pixel", metres_per_pixel)
         spacing = require_positive("pair_spacing", pair_spacing)
         return cls(origin=origin, length_scale=scale, velocity_scale=scale / spacing, **axes)
+
+    @classmethod
+    def openpiv_flip(
+        cls, y: ArrayLike, *, length_scale: float = 1.0, velocity_scale: float = 1.0, origin_x: float = 0.0
+    ) -> ImageTransform:
+        """The flip of OpenPIV's ``tools.transform_coordinates``, as a transform of raw image coordinates.
+
+        OpenPIV reverses the rows of its ``y`` grid and negates ``v``, which for a
+        uniform grid is the reflection ``Y → y_first + y_last − Y`` about the
+        middle of the vector grid (not of the image). This transform gives the
+        same ``(x, z)`` and ``(u_x, u_z)`` from the unflipped vectors, scaled:
+        ``z = ℓ (y_first + y_last − Y)``, ``u_z = −ν V``.
+
+        Parameters
+        ----------
+        y : array_like
+            Image y positions of the vector grid (any shape; only the first and
+            last row, i.e. the extremes, matter), file length units.
+        length_scale : float
+            ``ℓ``, m per file length unit.
+        velocity_scale : float
+            ``ν``, m/s per file velocity unit.
+        origin_x : float
+            Image x position of popbal's origin.
+        """
+        y = np.asarray(y, dtype=float)
+        if y.size == 0 or not np.all(np.isfinite(y)):
+            raise ValueError("openpiv_flip needs the finite y positions of the vector grid")
+        reflection = float(y.min() + y.max())
+        return cls(
+            origin=(origin_x, reflection), flip_y=True, length_scale=length_scale, velocity_scale=velocity_scale
+        )
 
     @property
     def matrix(self) -> np.ndarray:
