@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -9,6 +10,7 @@ import pytest
 
 from popbal import KinematicField, RectilinearGrid, default_field, load_field, perpetual_avalanche, save_field
 from popbal.fields import default_field_path
+from popbal.fields.projection import DEFAULT_PROJECTION_THRESHOLD, ProjectionWarning
 
 
 def test_perpetual_avalanche_is_divergence_free_and_closed() -> None:
@@ -52,7 +54,7 @@ def test_save_and_load_round_trip_with_mask(tmp_path) -> None:
     mask[:4, 6:] = False
     field = KinematicField.from_arrays(
         full.grid.x_edges, full.grid.z_edges, *full.cell_velocity, full.Kxx, full.Kxz, full.Kzz, mask=mask,
-        metadata={"source": "test"},
+        metadata={"source": "test"}, projection_threshold=1.0,  # the mask cuts the flow on purpose
     )
     loaded = load_field(save_field(field, tmp_path / "field.vtu"))
     np.testing.assert_array_equal(loaded.mask, mask)
@@ -65,12 +67,46 @@ def test_projection_removes_divergence_and_reports_it(rng: np.random.Generator) 
     base = perpetual_avalanche((60, 12))
     ux, uz = base.cell_velocity
     noisy = ux + 0.01 * rng.standard_normal(ux.shape)
-    field = KinematicField.from_arrays(base.grid.x_edges, base.grid.z_edges, noisy, uz, base.Kxx, base.Kxz, base.Kzz)
+    field = KinematicField.from_arrays(
+        base.grid.x_edges, base.grid.z_edges, noisy, uz, base.Kxx, base.Kxz, base.Kzz, projection_threshold=0.2
+    )  # the noise is 5 % of the peak speed: it changes ~7 % rms, more than the default 5 % warning threshold
     report = field.projection
     assert report.max_removed_divergence > 1.0
     assert report.max_remaining_divergence < 1e-12
     assert np.abs(field.velocity_divergence()).max() < 1e-12
     assert 0 < report.relative_velocity_change < 0.2
+
+
+def test_projection_through_a_mask_that_cuts_the_flow_warns_and_names_the_cells() -> None:
+    base = perpetual_avalanche((60, 12))
+    ux, uz = base.cell_velocity
+    mask = np.ones(base.shape, dtype=bool)
+    mask[28:32, 3:9] = False  # a hole in the middle of the recirculation: material flows into it
+    with pytest.warns(ProjectionWarning, match=r"changed the velocity by [\d.]+ % rms .* above the 5 % threshold") as seen:
+        field = KinematicField.from_arrays(base.grid.x_edges, base.grid.z_edges, ux, uz, base.Kxx, base.Kxz, base.Kzz, mask)
+    report = field.projection
+    assert report.relative_velocity_change > 0.05 and report.max_relative_change > report.relative_velocity_change
+    # the cells changed most border the hole
+    i, j = report.changed_cells[0]
+    assert 27 <= i <= 32 and 2 <= j <= 9 and mask[i, j]
+    assert f"({i}, {j}) at x = " in str(seen[0].message)
+    # a larger threshold accepts the change, and the report still holds it
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        quiet = KinematicField.from_arrays(
+            base.grid.x_edges, base.grid.z_edges, ux, uz, base.Kxx, base.Kxz, base.Kzz, mask, projection_threshold=0.5
+        )
+    assert quiet.projection.relative_velocity_change == pytest.approx(report.relative_velocity_change)
+
+
+def test_projection_of_a_divergence_free_field_is_silent() -> None:
+    base = perpetual_avalanche((60, 12))
+    ux, uz = base.cell_velocity
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        field = KinematicField.from_arrays(base.grid.x_edges, base.grid.z_edges, ux, uz, base.Kxx, base.Kxz, base.Kzz)
+    assert field.projection.relative_velocity_change < DEFAULT_PROJECTION_THRESHOLD
+    assert field.projection.changed_cells == ()
 
 
 def _arrays(shape=(6, 4)):
@@ -132,9 +168,36 @@ def test_bad_grid_and_parameters_are_rejected() -> None:
         RectilinearGrid.uniform((3, 3), 1.0, 1.0, np.zeros((3, 3), dtype=bool))
 
 
-def test_installed_package_ships_the_default_field() -> None:
-    import popbal
+def test_default_field_lookup_prefers_the_installed_copy_then_the_source_tree(tmp_path, monkeypatch) -> None:
+    from popbal.fields import default as default_module
 
-    package = Path(popbal.__file__).parent
-    if "site-packages" in package.parts:
-        assert default_field_path().parent == package / "_grids"
+    # an installed wheel: the field sits under popbal/_grids (pyproject's force-include of grids/)
+    installed = tmp_path / "site-packages" / "popbal"
+    (installed / "_grids").mkdir(parents=True)
+    (installed / "_grids" / default_module.DEFAULT_FIELD_NAME).write_bytes(b"")
+    monkeypatch.setattr(default_module.resources, "files", lambda package: installed)
+    assert default_field_path() == installed / "_grids" / default_module.DEFAULT_FIELD_NAME
+    # not installed: the grids/ folder two levels above popbal/fields/default.py
+    source = tmp_path / "checkout"
+    (source / "grids").mkdir(parents=True)
+    (source / "grids" / default_module.DEFAULT_FIELD_NAME).write_bytes(b"")
+    monkeypatch.setattr(default_module.resources, "files", lambda package: tmp_path / "empty")
+    monkeypatch.setattr(default_module, "__file__", str(source / "popbal" / "fields" / "default.py"))
+    assert default_field_path() == source / "grids" / default_module.DEFAULT_FIELD_NAME
+    # neither: the error says how to regenerate the file
+    monkeypatch.setattr(default_module, "__file__", str(tmp_path / "nowhere" / "popbal" / "fields" / "default.py"))
+    with pytest.raises(FileNotFoundError, match="regenerate it with `python -m popbal.fields grids`"):
+        default_field_path()
+
+
+def test_wheel_ships_the_grids_folder_where_the_lookup_expects_it() -> None:
+    # the package-data link between pyproject.toml and default_field_path(): grids/ → popbal/_grids/
+    import tomllib
+
+    from popbal.fields.default import DEFAULT_FIELD_NAME
+
+    root = Path(__file__).resolve().parents[1]
+    config = tomllib.loads((root / "pyproject.toml").read_text(encoding="utf-8"))
+    force_include = config["tool"]["hatch"]["build"]["targets"]["wheel"]["force-include"]
+    assert force_include["grids"] == "popbal/_grids"
+    assert (root / "grids" / DEFAULT_FIELD_NAME).is_file()

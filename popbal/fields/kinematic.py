@@ -12,7 +12,13 @@ from numpy.typing import ArrayLike
 from popbal.checks import require_finite, require_shape
 from popbal.fields.differences import cell_derivative, face_interpolate, face_normal_derivative
 from popbal.fields.grid import RectilinearGrid
-from popbal.fields.projection import ProjectionReport, face_fluxes, project_divergence_free, velocity_divergence
+from popbal.fields.projection import (
+    DEFAULT_PROJECTION_THRESHOLD,
+    ProjectionReport,
+    face_fluxes,
+    project_divergence_free,
+    velocity_divergence,
+)
 
 #: Largest |∇·u| · cell size / max|u| accepted as "discretely divergence-free".
 DIVERGENCE_TOLERANCE = 1e-9
@@ -84,6 +90,7 @@ class KinematicField:
         mask: ArrayLike | None = None,
         *,
         metadata: Mapping[str, Any] | None = None,
+        projection_threshold: float = DEFAULT_PROJECTION_THRESHOLD,
     ) -> KinematicField:
         """Field from cell-centred arrays, with the velocity projected to be divergence-free.
 
@@ -101,17 +108,28 @@ class KinematicField:
             Active cells (the bed). NaN is allowed in inactive cells only.
         metadata : mapping, optional
             Provenance carried into outputs.
+        projection_threshold : float
+            Relative RMS velocity change by the projection above which a
+            :class:`~popbal.fields.projection.ProjectionWarning` names the cells
+            changed most (default 5 %): a mask that cuts moving material, or a
+            velocity far from divergence-free.
 
         Returns
         -------
         KinematicField
-            Its :attr:`projection` reports the divergence that was removed.
+            Its :attr:`projection` reports the divergence that was removed and
+            the relative velocity change.
+
+        Warns
+        -----
+        ProjectionWarning
+            If the projection changed the velocity by more than ``projection_threshold``.
         """
         grid = RectilinearGrid(x_edges, z_edges, None if mask is None else np.asarray(mask))
         ux_c = _cell_array("ux", ux, grid)
         uz_c = _cell_array("uz", uz, grid)
         ux_face, uz_face, report = project_divergence_free(
-            grid, face_interpolate(ux_c, grid, 0), face_interpolate(uz_c, grid, 1)
+            grid, face_interpolate(ux_c, grid, 0), face_interpolate(uz_c, grid, 1), projection_threshold
         )
         return cls(grid, ux_face, uz_face, Kxx, Kxz, Kzz, metadata=metadata, projection=report)
 

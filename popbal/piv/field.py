@@ -10,6 +10,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from popbal.fields.kinematic import KinematicField
+from popbal.fields.projection import DEFAULT_PROJECTION_THRESHOLD
 from popbal.piv.bed import bed_mask, free_surface
 from popbal.piv.ensemble import CellStatistics
 from popbal.piv.reduction import PIVFormat, iter_frames, piv_files, reduce_frames, resolve_format
@@ -69,6 +70,7 @@ def field_from_piv(
     z_edges: ArrayLike | None = None,
     metadata: Mapping[str, Any] | None = None,
     progress: bool = False,
+    projection_threshold: float = DEFAULT_PROJECTION_THRESHOLD,
 ) -> tuple[KinematicField, PIVReport]:
     """Kinematic field from a time series of PIV vector fields, reduced streaming.
 
@@ -102,6 +104,10 @@ def field_from_piv(
         Extra provenance for the field's metadata.
     progress : bool
         Show a progress bar over the files.
+    projection_threshold : float
+        Relative RMS change of the velocity by the projection above which a
+        :class:`~popbal.fields.projection.ProjectionWarning` names the cells
+        changed most (default 5 %; see :meth:`KinematicField.from_arrays`).
 
     Returns
     -------
@@ -120,6 +126,11 @@ def field_from_piv(
         none; the message names file and line.
     ValueError
         Pixel-sized data without a transform (see above).
+
+    Warns
+    -----
+    ProjectionWarning
+        If the projection changed the mean velocity by more than ``projection_threshold``.
     """
     explicit_transform = transform is not None
     transform = transform or ImageTransform()
@@ -157,6 +168,7 @@ def field_from_piv(
         grid_arrays["Kzz"],
         mask,
         metadata=piv_metadata,
+        projection_threshold=projection_threshold,
     )
     report = PIVReport(
         x_edges=reduction.x_edges,
