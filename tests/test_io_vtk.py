@@ -50,6 +50,36 @@ def test_saved_fields_still_round_trip(tmp_path) -> None:
     assert np.allclose(again.ux_face, field.ux_face, rtol=0, atol=1e-15) and np.array_equal(again.Kxx, field.Kxx)
 
 
+def edited_copy(source, target, name, change):
+    """``source`` rewritten with cell array ``name`` changed by ``change(values)`` (None deletes it), as in ParaView."""
+    x_edges, z_edges, cells, points = read_grid_vtu(source)
+    if change is None:
+        del cells[name]
+    else:
+        cells[name] = change(cells[name].copy())
+    grid = popbal.RectilinearGrid(x_edges, z_edges)
+    return write_grid_vtu(target, grid, cells, points, metadata=read_vtu_metadata(source))
+
+
+@pytest.mark.parametrize(
+    "name, source",
+    [("u_x", "stream_function"), ("u_z", "stream_function"), ("kinetic_pressure", r"'K_xx' and 'K_zz'")],
+)
+def test_edited_derived_arrays_are_refused(tmp_path, name, source) -> None:
+    saved = save_field(popbal.perpetual_avalanche((31, 6)), tmp_path / "field.vtu")
+
+    def edit(values):
+        values[12, 3] *= 1.5
+        return values
+
+    edited = edited_copy(saved, tmp_path / "edited.vtu", name, edit)
+    message = rf"edited.vtu: the stored cell array '{name}' disagrees .*{source}.* cell \(12, 3\)"
+    with pytest.raises(ValueError, match=message):
+        load_field(edited)
+    # without the derived array there is nothing to contradict
+    load_field(edited_copy(saved, tmp_path / "without.vtu", name, None))
+
+
 def test_files_written_by_meshio_still_read() -> None:
     x_edges, z_edges, cells, points = read_grid_vtu(default_field_path())
     assert (x_edges.size, z_edges.size) == (249, 51) and "K_xx" in cells and "stream_function" in points

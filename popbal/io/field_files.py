@@ -6,6 +6,8 @@ import json
 import os
 from pathlib import Path
 
+import numpy as np
+
 from popbal.fields.grid import RectilinearGrid
 from popbal.fields.kinematic import KinematicField
 from popbal.io.atomic import write_text_atomic
@@ -41,8 +43,60 @@ def save_field(field: KinematicField, path: str | os.PathLike) -> Path:
     return path
 
 
+#: Relative disagreement (of the array's largest magnitude) beyond round-off between a stored and a derived array.
+DERIVED_TOLERANCE = 1e-9
+
+
+def _derived_arrays(field: KinematicField) -> dict[str, tuple[np.ndarray, str]]:
+    """The cell arrays :func:`save_field` writes for reading only, their values and what they derive from."""
+    ux, uz = field.cell_velocity
+    velocity = "the corner array 'stream_function'"
+    return {
+        "u_x": (ux, velocity),
+        "u_z": (uz, velocity),
+        "kinetic_pressure": (field.kinetic_pressure, "'K_xx' and 'K_zz' (tr K / 2)"),
+    }
+
+
+def require_consistent_derived_arrays(path: Path, field: KinematicField, cells: dict[str, np.ndarray]) -> None:
+    """Raise if a stored derived array (``u_x``, ``u_z``, ``kinetic_pressure``) disagrees with ``field``.
+
+    These arrays are written for viewing; the field is rebuilt from the stream
+    function and K alone, so an edited copy would be silently ignored.
+
+    Raises
+    ------
+    ValueError
+        Naming the array, the largest difference and its cell.
+    """
+    for name, (derived, source) in _derived_arrays(field).items():
+        if name not in cells:
+            continue
+        stored = cells[name]
+        derived = np.asarray(derived, dtype=float)
+        scale = float(np.nanmax(np.abs(derived), initial=0.0))
+        difference = np.abs(np.where(np.isnan(stored) & np.isnan(derived), 0.0, stored - derived))
+        difference = np.where(np.isnan(difference), np.inf, difference)
+        worst = np.unravel_index(int(np.argmax(difference)), difference.shape)
+        if difference[worst] > DERIVED_TOLERANCE * scale + np.finfo(float).tiny:
+            raise ValueError(
+                f"{path}: the stored cell array {name!r} disagrees with the value popbal derives from {source} "
+                f"(stored {stored[worst]:.6g}, derived {derived[worst]:.6g} in cell {tuple(map(int, worst))}); "
+                f"popbal reads the field from 'stream_function', 'K_xx', 'K_xz', 'K_zz' and 'mask' only, so an "
+                f"edit of {name!r} would be ignored: edit those arrays instead, or delete {name!r} from the file"
+            )
+
+
 def load_field(path: str | os.PathLike) -> KinematicField:
-    """Read a field written by :func:`save_field`."""
+    """Read a field written by :func:`save_field`.
+
+    Raises
+    ------
+    ValueError
+        If an array of the field is missing, or a derived array (``u_x``,
+        ``u_z``, ``kinetic_pressure``) disagrees with the value derived from
+        the stream function and K beyond round-off (e.g. after an edit in ParaView).
+    """
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"no kinematic field file at {path}")
@@ -54,7 +108,9 @@ def load_field(path: str | os.PathLike) -> KinematicField:
     metadata.pop("versions", None)  # the versions that wrote the file, not those of this run
     metadata["file"] = path.name
     grid = RectilinearGrid(x_edges, z_edges, cells["mask"] > 0.5)
-    return KinematicField.from_stream_function(
+    field = KinematicField.from_stream_function(
         grid, points["stream_function"], cells["K_xx"], cells["K_xz"], cells["K_zz"], metadata=metadata
     )
+    require_consistent_derived_arrays(path, field, cells)
+    return field
 
