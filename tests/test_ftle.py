@@ -10,6 +10,7 @@ import pytest
 
 import popbal
 from popbal.commands import ftle as ftle_command
+from popbal.io.vtk import read_grid_vtu
 from popbal.lagrangian import MarkerTables, cauchy_green_ftle, flow_map_ftle, ftle
 
 
@@ -51,6 +52,26 @@ def test_large_intruders_have_a_contracting_attractor():
     assert result.exponent.min() < 0  # ∇·û < 0 near the attractor: contraction in every direction
 
 
+def test_clamp_sets_only_the_negative_exponents_to_zero():
+    field = popbal.perpetual_avalanche((62, 12))
+    kept = ftle(field, 3.0, T=10.0, direction="backward", seeds=(31, 6), dt=0.02)
+    clamped = ftle(field, 3.0, T=10.0, direction="backward", seeds=(31, 6), dt=0.02, clamp=True)
+    assert kept.exponent.min() < 0 and not kept.clamped and clamped.clamped
+    np.testing.assert_array_equal(clamped.exponent, np.maximum(kept.exponent, 0.0))
+    np.testing.assert_array_equal(clamped.final_positions, kept.final_positions)
+
+
+def test_direction_is_the_sign_of_the_signed_horizon():
+    # backward over T is forward over T in the reversed drift: the saddle's stretching axis swaps
+    seeds = popbal.RectilinearGrid(np.linspace(-0.3, 0.3, 4), np.linspace(-0.3, 0.3, 4))
+    backward = flow_map_ftle(saddle_tables(0.8), seeds, horizon=1.0, direction="backward", dt=0.01)
+    reversed_forward = flow_map_ftle(saddle_tables(-0.8), seeds, horizon=1.0, direction="forward", dt=0.01)
+    np.testing.assert_allclose(backward.final_positions, reversed_forward.final_positions, rtol=1e-12, atol=1e-15)
+    assert backward.signed_horizon == -1.0 and reversed_forward.signed_horizon == 1.0
+    with pytest.raises(ValueError, match=r"for the signed time T = -45 pass T=45, direction='backward'"):
+        ftle(popbal.perpetual_avalanche((31, 6)), 3.0, T=-45)
+
+
 @pytest.mark.parametrize(
     "kwargs, message",
     [(dict(direction="sideways"), "unknown direction"), (dict(T=0.0), "T"), (dict(seeds=(1, 4)), "seeds"), (dict(dt=-0.1), "dt")],
@@ -66,5 +87,12 @@ def test_ftle_command_writes_outputs(tmp_path):
     args = parser.parse_args(["ftle", "--grid", "62x12", "--T", "2", "--seeds", "31x6", "--out", str(tmp_path)])
     assert args.run(args) == 0
     summary = json.loads((tmp_path / "summary.json").read_text())
-    assert summary["ftle_min"] <= summary["ftle_max"]
-    assert (tmp_path / "ftle_s3_forward.png").is_file() and (tmp_path / "ftle_s3_forward.vtu").is_file()
+    # the command's numbers are those of the API on the same field (the markers are deterministic)
+    expected = ftle(popbal.perpetual_avalanche((62, 12)), 3.0, T=2.0, seeds=(31, 6)).exponent
+    assert summary["ftle_min"] == pytest.approx(expected.min(), rel=1e-12)
+    assert summary["ftle_max"] == pytest.approx(expected.max(), rel=1e-12)
+    assert summary["ftle_mean"] == pytest.approx(expected.mean(), rel=1e-12)
+    assert summary["fraction_negative"] == pytest.approx(np.mean(expected < 0))
+    assert (tmp_path / "ftle_s3_forward.png").is_file()
+    _, _, cells, _ = read_grid_vtu(tmp_path / "ftle_s3_forward.vtu")
+    np.testing.assert_array_equal(cells["ftle"], expected)

@@ -7,10 +7,29 @@ r"""Finite-time Lyapunov exponents of the intruder drift (the paper's fig. 4).
 where :math:`\Phi_T` is the flow map of ``v = ū + û`` over ``T`` (forward) or
 ``−T`` (backward), computed with the markers' cubic interpolation and RK4,
 and its gradient is taken by finite differences between neighbouring seeds
-(central inside the seed grid, one-sided on its edges). Because ``v`` is not
-divergence-free (``∇·û ≠ 0``), ``λ_max < 1`` is possible: negative exponents
-mark regions that contract in every direction, such as the attractor of
-large intruders.
+(central inside the seed grid, one-sided on its edges).
+
+Sign of the time
+    popbal takes a positive ``T`` and a ``direction``; the usual signed-time
+    convention (e.g. numbacs, LCS literature) writes the same as one signed
+    horizon: ``direction="forward"`` with ``T`` is the signed ``+T`` (the flow
+    map from ``t₀`` to ``t₀ + T``, ridges are repelling structures), and
+    ``direction="backward"`` with ``T`` is the signed ``−T`` (the map to
+    ``t₀ − T``, ridges are attracting structures). Both are normalised by
+    ``|T|``, so the exponent is in 1/s and has the same sign convention either way.
+
+Negative exponents
+    Because ``v`` is not divergence-free (``∇·û ≠ 0``), ``λ_max < 1`` is
+    possible: a negative exponent means that a neighbourhood of the seed
+    contracts in every direction over ``|T|``. It is the value popbal returns
+    by default, because it is physical: it marks the attractor of large
+    intruders, and regions near the walls where the drift converges onto the
+    wall, whose normal velocity vanishes. On the default field with
+    s = 3 s̄ and T = 45 s the lowest exponent is −0.02 1/s forward and
+    −0.68 1/s backward (a quarter of the seeds negative, the lowest near the
+    left end wall). Codes written for incompressible flows, such as numbacs,
+    clamp the exponent at 0, since there ``λ_max ≥ 1``; pass ``clamp=True`` to
+    :func:`ftle` to compare with them.
 """
 
 from __future__ import annotations
@@ -55,8 +74,11 @@ class FTLEField:
     horizon : float
         ``T``, s (> 0; see ``direction``).
     direction : {"forward", "backward"}
+        With ``horizon``, the signed time ``+T`` (forward) or ``−T`` (backward).
     info : dict
         Step, number of steps, wall time.
+    clamped : bool
+        Whether negative exponents were set to 0 (``clamp=True``).
     """
 
     seeds: RectilinearGrid
@@ -65,6 +87,12 @@ class FTLEField:
     horizon: float
     direction: str
     info: dict[str, Any] = dataclass_field(default_factory=dict)
+    clamped: bool = False
+
+    @property
+    def signed_horizon(self) -> float:
+        """The integration time in the signed convention: ``+T`` forward, ``−T`` backward, s."""
+        return self.horizon if self.direction == "forward" else -self.horizon
 
 
 def cauchy_green_ftle(seeds: RectilinearGrid, images: np.ndarray, horizon: float) -> np.ndarray:
@@ -125,6 +153,7 @@ def flow_map_ftle(
     direction: Direction = "forward",
     dt: float = DEFAULT_FTLE_DT,
     *,
+    clamp: bool = False,
     progress: bool = False,
 ) -> FTLEField:
     """FTLE of the drift held in ``tables`` (any velocity field on a uniform grid) at the ``seeds``.
@@ -141,11 +170,17 @@ def flow_map_ftle(
         Integrate over ``[0, T]`` or ``[0, −T]``.
     dt : float
         RK4 step, s; shortened so that a whole number of steps reaches ``T``.
+    clamp : bool
+        Set negative exponents to 0, as codes for incompressible flows do (see
+        the module notes); off by default.
     progress : bool
         Show a tqdm progress bar.
     """
+    _require_unsigned_horizon(horizon)
     horizon = require_positive("T (integration time)", horizon)
     require_choice("direction", direction, DIRECTIONS)
+    if not isinstance(clamp, (bool, np.bool_)):
+        raise TypeError(f"clamp must be True or False, got {type(clamp).__name__} {clamp!r}")
     n_steps = max(1, int(np.ceil(horizon / require_positive("dt", dt) - 1e-9)))
     step = (horizon / n_steps) * (1.0 if direction == "forward" else -1.0)
     X, Z = np.meshgrid(seeds.x, seeds.z, indexing="ij")
@@ -158,14 +193,25 @@ def flow_map_ftle(
             flow_map(points, tables.table, tables.geometry, tables.mask, tables.masked, step, count)
             bar.update(count)
     images = points.reshape(seeds.shape + (2,))
+    exponent = cauchy_green_ftle(seeds, images, horizon)
     return FTLEField(
         seeds=seeds,
-        exponent=cauchy_green_ftle(seeds, images, horizon),
+        exponent=np.maximum(exponent, 0.0) if clamp else exponent,
         final_positions=images,
         horizon=horizon,
         direction=direction,
         info={"dt": abs(step), "n_steps": n_steps, "wall_time": time.perf_counter() - start},
+        clamped=bool(clamp),
     )
+
+
+def _require_unsigned_horizon(horizon: Any) -> None:
+    """Point a user of the signed-time convention to ``direction`` when ``T < 0``."""
+    if isinstance(horizon, (int, float, np.number)) and not isinstance(horizon, bool) and horizon < 0:
+        raise ValueError(
+            f"T must be > 0, got {horizon!r}: popbal takes |T| and a direction; for the signed time "
+            f"T = {horizon!r} pass T={-horizon!r}, direction='backward'"
+        )
 
 
 def ftle(
@@ -178,9 +224,16 @@ def ftle(
     c: float = DEFAULT_DRAG_RATE,
     *,
     scaling: StressScaling | None = None,
+    clamp: bool = False,
     progress: bool = False,
 ) -> FTLEField:
     """Finite-time Lyapunov exponent of the intruder drift ``ū + û`` (the paper's fig. 4 inset).
+
+    ``T`` is positive and ``direction`` gives the sense of time: ``T`` with
+    ``"forward"`` is the signed horizon ``+T`` of the usual convention (flow map
+    ``t₀ → t₀ + T``, repelling structures), ``T`` with ``"backward"`` is the
+    signed ``−T`` (``t₀ → t₀ − T``, attracting structures); both divide by
+    ``|T|``. A negative signed ``T`` is refused with this hint.
 
     Parameters
     ----------
@@ -199,6 +252,11 @@ def ftle(
         Drag rate, 1/s.
     scaling : StressScaling, optional
         Kinetic-stress fraction f.
+    clamp : bool
+        Set negative exponents to 0. By default they are kept: the drift is
+        compressible, so a seed whose neighbourhood contracts in every direction
+        (the attractor of large intruders, seeds next to walls) has a negative
+        exponent. numbacs and other incompressible-flow codes clamp at 0.
     progress : bool
         Show a tqdm progress bar.
 
@@ -210,7 +268,8 @@ def ftle(
     field = require_field(field)
     params = segregation_parameters(c, 1.0, "fick", scaling)  # τ does not enter the drift
     grid = seed_grid(field, seeds)
-    result = flow_map_ftle(MarkerTables.intruder(field, size_ratio, params), grid, T, direction, dt, progress=progress)
+    tables = MarkerTables.intruder(field, size_ratio, params)
+    result = flow_map_ftle(tables, grid, T, direction, dt, clamp=clamp, progress=progress)
     i = np.clip(np.searchsorted(field.grid.x_edges, grid.x, side="right") - 1, 0, field.shape[0] - 1)
     j = np.clip(np.searchsorted(field.grid.z_edges, grid.z, side="right") - 1, 0, field.shape[1] - 1)
     result.exponent = np.where(field.mask[np.ix_(i, j)], result.exponent, np.nan)
