@@ -218,8 +218,8 @@ def run_cell(
             chunk = max(round(1.0 / cell.timestep), 1)
             done = 0
             while done < spin_steps:
-                done = _advance(
-                    lmp, min(chunk, spin_steps - done), done, n_atoms, cell, bar
+                done = advance(
+                    lmp, min(chunk, spin_steps - done), done, n_atoms, cell.timestep, bar
                 )
             halves = (
                 (EnsembleAccumulator(n_cells), EnsembleAccumulator(n_cells))
@@ -228,7 +228,9 @@ def run_cell(
             )
             positions = np.zeros((n_frames, cell.n_intruders, 2), np.float32)
             for frame in range(n_frames):
-                done = _advance(lmp, steps_per_sample, done, n_atoms, cell, bar)
+                done = advance(
+                    lmp, steps_per_sample, done, n_atoms, cell.timestep, bar
+                )
                 kinds, radius, xz, v, omega, intruder_rows = _snapshot(lmp, cell)
                 positions[frame] = xz[intruder_rows]
                 if halves is not None:
@@ -269,16 +271,16 @@ def run_cell(
     )
 
 
-def _advance(
-    lmp: Any, steps: int, done: int, n_atoms: int, cell: DEMCell, bar: tqdm
+def advance(
+    lmp: Any, steps: int, done: int, n_atoms: int, timestep: float, bar: tqdm
 ) -> int:
     """Run ``steps`` more steps (setting up on the first run only); return the steps done so far."""
     lmp.command(f"run {steps} pre {'yes' if done == 0 else 'no'} post no")
     done += steps
-    bar.update(steps * cell.timestep)
+    bar.update(steps * timestep)
     if int(lmp.get_natoms()) != n_atoms:
         raise RuntimeError(
-            f"LAMMPS lost {n_atoms - int(lmp.get_natoms())} atoms at t = {done * cell.timestep:.3f} s: "
+            f"LAMMPS lost {n_atoms - int(lmp.get_natoms())} atoms at t = {done * timestep:.3f} s: "
             "a grain left the cell (check the contact parameters and the time step)"
         )
     return done
@@ -289,7 +291,7 @@ def _snapshot(lmp: Any, cell: DEMCell) -> tuple[np.ndarray, ...]:
 
     The intruder rows are sorted by atom id, which is fixed, so they follow each intruder through the run.
     """
-    ids, kinds, radius, x, v, omega = _atoms(
+    ids, kinds, radius, x, v, omega = atoms(
         lmp, ("id", "type", "radius", "x", "v", "omega")
     )
     xz = x[:, :2] - np.array([0.0, cell.belt_top])
@@ -297,7 +299,7 @@ def _snapshot(lmp: Any, cell: DEMCell) -> tuple[np.ndarray, ...]:
     return kinds, radius, xz, v[:, :2], omega[:, 2], rows[np.argsort(ids[rows])]
 
 
-def _atoms(lmp: Any, names: tuple[str, ...]) -> list[np.ndarray]:
+def atoms(lmp: Any, names: tuple[str, ...]) -> list[np.ndarray]:
     """Copies of per-atom arrays of the local atoms (all of them on one rank)."""
     n_local = int(lmp.extract_global("nlocal"))
     return [np.array(lmp.numpy.extract_atom(name)[:n_local]) for name in names]

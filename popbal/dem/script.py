@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 
@@ -118,13 +119,28 @@ def _intruder_positions(
     return slots, heights
 
 
-def contact_model(cell: DEMCell) -> str:
-    """Arguments of ``pair_coeff`` / ``wall/gran/region granular``: Hooke, friction, restitution, rolling."""
-    k = cell.stiffness
+class ContactParameters(Protocol):
+    """What the contact model reads: :class:`DEMCell` and :class:`popbal.dem.chute.Chute` both have it."""
+
+    stiffness: float
+    restitution: float
+    friction: float
+    rolling_friction: float
+
+
+def contact_model(parameters: ContactParameters) -> str:
+    """Arguments of ``pair_coeff`` / ``wall/gran/region granular``: Hooke, friction, restitution, rolling.
+
+    Hooke normal force of stiffness k_n (N/m) damped to ``restitution``, linear
+    tangential history of stiffness 2/7 k_n with Coulomb ``friction``, and
+    ``rolling sds`` resistance with torque limit μ_r F_n R — the same for the
+    cell and the chute.
+    """
+    k = parameters.stiffness
     return (
-        f"hooke {k:.10g} {cell.restitution:.10g} "
-        f"tangential linear_history {2 / 7 * k:.10g} 0.5 {cell.friction:.10g} "
-        f"damping coeff_restitution rolling sds {k:.10g} 0.0 {cell.rolling_friction:.10g}"
+        f"hooke {k:.10g} {parameters.restitution:.10g} "
+        f"tangential linear_history {2 / 7 * k:.10g} 0.5 {parameters.friction:.10g} "
+        f"damping coeff_restitution rolling sds {k:.10g} 0.0 {parameters.rolling_friction:.10g}"
     )
 
 

@@ -1,0 +1,251 @@
+"""Analysis of the chute runs: profiles, steadiness, intruder rise, and which closure predicts it.
+
+Called by ``python validation/dem/chute.py analyse``. Reads every
+``validation/dem/runs/chute_*.npz`` and ``validation/results/dem_segregation.json``
+(the coefficients measured in the cell) and writes
+``validation/results/chute.{md,json}``, ``validation/results/chute_profiles.png``
+and ``grids/dem_chute_profiles.npz`` (+ ``.json``).
+
+The closures are those of :mod:`popbal.dem.segregation`, reduced to the chute's
+one dimension (x periodic, so only z-derivatives remain):
+``kinetic_stress`` (1 − f) dK_zz/dz, ``density_weighted`` (1 − f) d(φK_zz)/dz / φ,
+``shear_gravity`` ln(s/s̄) γ̇ s̄ cos θ, ``pressure_gravity``
+ln(s/s̄) g γ̇ s̄² cos θ / (C g s̄ + p/ρ). Each is (i) used with the coefficient the
+cell gave (pooled fit) to integrate dz/dt = β F(z) from the release height —
+a prediction made without the chute's data — and (ii) fitted to the chute's
+own rise velocities (centred differences at 0.1 s, binned on 12 mm layers,
+while the intruder is at least two grains below the surface), one
+coefficient for all sizes. The diffusive term D ∂z ln P is left out: the rise
+is drift-dominated (D/H ~ 0.3 mm/s against rises of several mm/s).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from popbal.dem import load_run  # noqa: E402
+from popbal.dem.cell import GRAVITY  # noqa: E402
+from popbal.dem.chute import ChuteProfiles, chute_profiles, rise_velocity, steadiness  # noqa: E402
+from popbal.dem.segregation import FORMS, MIN_SOLID_FRACTION, fit_through_origin, size_factor  # noqa: E402
+from popbal.dem.storage import write_arrays  # noqa: E402
+from popbal.io.atomic import write_text_atomic  # noqa: E402
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent.parent
+RESULTS = HERE.parent / "results"
+#: Lag of the centred differences of the rise, frames (0.1 s).
+LAG = 5
+#: Height of the layers the rise velocity is averaged on, m.
+LAYER = 0.012
+#: C of Trewhela, Ancey & Gray's law (as in popbal.dem.segregation.closure_fields).
+PRESSURE_CONSTANT = 0.2
+
+
+def closure_profiles(profiles: ChuteProfiles, tilt: float, diameter: float) -> dict[str, np.ndarray]:
+    """z-component of the size-independent part of each closure on the profile's heights."""
+    z = profiles.z
+    phi = np.clip(profiles.solid_fraction, MIN_SOLID_FRACTION, None)
+    kzz = np.nan_to_num(profiles.Kzz)
+    rate = np.nan_to_num(profiles.shear_rate())
+    cos = math.cos(math.radians(tilt))
+    pressure = profiles.lithostatic_pressure(GRAVITY * cos)
+    return {
+        "kinetic_stress": np.gradient(kzz, z),
+        "density_weighted": np.gradient(phi * kzz, z) / phi,
+        "shear_gravity": rate * diameter * cos,
+        "pressure_gravity": GRAVITY * rate * diameter**2 * cos / (PRESSURE_CONSTANT * GRAVITY * diameter + pressure),
+    }
+
+
+def predicted_track(z: np.ndarray, velocity: np.ndarray, start: float, duration: float, step: float = 0.02) -> tuple[np.ndarray, np.ndarray]:
+    """Integrate dz/dt = velocity(z) (interpolated, clipped to the profile) from ``start`` (explicit Euler)."""
+    n = round(duration / step)
+    heights = np.empty(n)
+    height = start
+    for k in range(n):
+        height = float(np.clip(height + step * np.interp(height, z, velocity), z[0], z[-1]))
+        heights[k] = height
+    return step * np.arange(1, n + 1), heights
+
+
+def analyse() -> None:
+    """Write the chute results (see the module docstring)."""
+    paths = sorted((HERE / "runs").glob("chute_*.npz"))
+    if not paths:
+        raise FileNotFoundError("no chute runs in validation/dem/runs/ (run `chute.py run NAME ...` first)")
+    cell_fit = json.loads((RESULTS / "dem_segregation.json").read_text())["pooled"]["5"]["interior"]
+    runs: list[dict[str, Any]] = []
+    rises: list[dict[str, Any]] = []
+    samples: dict[str, list[np.ndarray]] = {"target": [], "features": []}
+    profile_sets = []
+    for path in paths:
+        run = load_run(path)
+        chute = run.provenance["chute"]
+        d, tilt = float(chute["diameter"]), float(chute["tilt"])
+        profiles = chute_profiles(run, float(chute["areal_density"]))
+        profile_sets.append((path.stem, profiles, tilt, d))
+        closures = closure_profiles(profiles, tilt, d)
+        surface = profiles.surface()
+        velocity_1s = np.asarray(run.provenance["bulk_velocity_1s"])
+        record = {
+            "name": path.stem,
+            "tilt": tilt,
+            "n_grains": chute["n_grains"],
+            "friction": chute["friction"],
+            "rolling_friction": chute["rolling_friction"],
+            "polydispersity": chute["polydispersity"],
+            "duration": run.provenance["duration"],
+            "spin_up": run.provenance["spin_up"],
+            "wall_time": run.provenance["wall_time"],
+            "steadiness": steadiness(np.arange(1, velocity_1s.size + 1, dtype=float), velocity_1s),
+            "surface": surface,
+            "command": run.provenance.get("command", ""),
+        }
+        runs.append(record)
+        z_track = run.intruder_positions[..., 1].astype(float)
+        for k, ratio in enumerate(run.intruder_ratios):
+            rise = rise_velocity(run.times, z_track[:, k])
+            predictions = {}
+            for name in FORMS:
+                beta = cell_fit[name]["coefficient"]
+                _, heights = predicted_track(profiles.z, beta * size_factor(name, ratio) * closures[name], rise["start"], float(run.times[-1]))
+                predicted = rise_velocity(run.times[: heights.size], heights)
+                predictions[name] = {"final_height": float(heights[-1]), "rise_velocity": predicted["velocity"]}
+            rises.append({"run": path.stem, "size_ratio": float(ratio), **rise, "final_height": float(z_track[-1, k]), "predicted_with_cell_coefficient": predictions})
+            # rise velocities on layers, below the surface layer
+            centre = z_track[LAG:-LAG, k]
+            dzdt = (z_track[2 * LAG :, k] - z_track[: -2 * LAG, k]) / (2 * LAG * (run.times[1] - run.times[0]))
+            keep = centre <= surface - 2 * d - 0.5 * ratio * d
+            layer = np.floor(centre[keep] / LAYER).astype(int)
+            for index in np.unique(layer):
+                rows = layer == index
+                if rows.sum() < 10:
+                    continue
+                z_mid = float(centre[keep][rows].mean())
+                samples["target"].append(np.array([0.0, dzdt[keep][rows].mean(), rows.sum()]))
+                samples["features"].append(np.array([size_factor(name, ratio) * np.interp(z_mid, profiles.z, closures[name]) for name in FORMS]))
+    target = np.array(samples["target"])
+    features = np.array(samples["features"])
+    chute_fits = {}
+    for k, name in enumerate(FORMS):
+        feature = np.column_stack([np.zeros(len(features)), features[:, k]])
+        fit = fit_through_origin(target[:, :2], [feature], target[:, 2])
+        chute_fits[name] = {"coefficient": float(fit.coefficients[0]), "r2_uncentred": fit.r2_uncentred, "r2": fit.r2, "n_layers": fit.n_blocks, "cell_coefficient": cell_fit[name]["coefficient"]}
+    name0, profiles0, tilt0, d0 = profile_sets[0]
+    store_profiles(profile_sets, tilt0, d0)
+    figure(profile_sets, rises, paths)
+    result = {"runs": runs, "rises": rises, "chute_fits": chute_fits}
+    write_text_atomic(RESULTS / "chute.json", json.dumps(result, indent=2, default=float) + "\n")
+    write_text_atomic(RESULTS / "chute.md", markdown(result, profile_sets))
+    print(f"wrote {RESULTS / 'chute.md'}")
+
+
+def store_profiles(profile_sets: list[tuple[str, ChuteProfiles, float, float]], tilt: float, diameter: float) -> None:
+    """``grids/dem_chute_profiles.npz``: the profiles of every run (float32) and their provenance."""
+    arrays: dict[str, np.ndarray] = {}
+    for name, profiles, _, _ in profile_sets:
+        for key in ("z", "solid_fraction", "velocity", "Kxx", "Kxz", "Kzz", "density"):
+            arrays[f"{name}_{key}"] = getattr(profiles, key).astype(np.float32)
+    record = {
+        "what": "depth profiles of the periodic 2D LAMMPS chute runs (time and along-chute averages of PIV-like samples)",
+        "runs": [name for name, *_ in profile_sets],
+        "tilt": tilt,
+        "diameter": diameter,
+        "regenerate": "python validation/dem/chute.py analyse (after the runs listed in validation/dem/README.md)",
+        "units": {"z": "m", "solid_fraction": "-", "velocity": "m/s", "K": "m^2/s^2", "density": "kg/m^2"},
+    }
+    write_arrays(ROOT / "grids" / "dem_chute_profiles.npz", arrays, record)
+
+
+def figure(profile_sets: list[tuple[str, ChuteProfiles, float, float]], rises: list[dict[str, Any]], paths: list[Path]) -> None:
+    fig, axes = plt.subplots(1, 4, figsize=(14, 4))
+    for name, profiles, _, _ in profile_sets:
+        z = profiles.z * 1e3
+        axes[0].plot(profiles.solid_fraction, z, label=name)
+        axes[1].plot(profiles.velocity, z, label=name)
+        axes[2].plot(profiles.Kzz * 1e3, z, label=f"{name} K_zz")
+        axes[2].plot(profiles.Kxx * 1e3, z, ":", label=f"{name} K_xx")
+        axes[2].plot(profiles.solid_fraction * np.nan_to_num(profiles.Kzz) * 1e3, z, "--", label=f"{name} φK_zz")
+    for path in paths:
+        run = load_run(path)
+        for k, ratio in enumerate(run.intruder_ratios):
+            axes[3].plot(run.times, run.intruder_positions[:, k, 1] * 1e3, label=f"{path.stem[6:]} {ratio:g}")
+    axes[0].set_xlabel("solid fraction φ")
+    axes[1].set_xlabel("ū_x (m/s)")
+    axes[2].set_xlabel("K (1e-3 m²/s²)")
+    axes[3].set_xlabel("t after release (s)")
+    for ax in axes[:3]:
+        ax.set_ylabel("z (mm)")
+    axes[3].set_ylabel("intruder centre z (mm)")
+    for ax in axes:
+        ax.legend(fontsize=6)
+    fig.tight_layout()
+    fig.savefig(RESULTS / "chute_profiles.png", dpi=110)
+    plt.close(fig)
+
+
+def markdown(result: dict[str, Any], profile_sets: list[tuple[str, ChuteProfiles, float, float]]) -> str:
+    lines = [
+        "# The periodic chute: profiles, steadiness, intruder rise",
+        "",
+        "Written by `python validation/dem/chute.py analyse` (method in `validation/dem/chute_analysis.py`).",
+        "",
+        "## Runs",
+        "",
+        "| run | tilt (°) | disks | μ, μ_r, polydispersity | spin-up + sampled (s) | wall (s) | ū 1st / last quarter (m/s) | growth (1/s) | state | surface (mm) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in result["runs"]:
+        s = r["steadiness"]
+        lines.append(
+            f"| {r['name']} | {r['tilt']:g} | {r['n_grains']} | {r['friction']:g}, {r['rolling_friction']:g}, ±{r['polydispersity']:.0%} | "
+            f"{r['spin_up']:.0f} + {r['duration']:.0f} | {r['wall_time']:.0f} | {s['first_quarter']:.3f} / {s['last_quarter']:.3f} | "
+            f"{s['relative_growth']:+.4f} | {s['state']} | {r['surface'] * 1e3:.0f} |"
+        )
+    lines += ["", "## Profiles (every 4th layer; full arrays in `grids/dem_chute_profiles.npz`)", ""]
+    for name, profiles, _, _ in profile_sets:
+        lines += [f"**{name}**", "", "| z (mm) | φ | ū_x (m/s) | K_xx | K_zz | φK_zz (1e-3 m²/s²) |", "|---|---|---|---|---|---|"]
+        for i in range(0, profiles.z.size, 4):
+            lines.append(
+                f"| {profiles.z[i] * 1e3:.0f} | {profiles.solid_fraction[i]:.2f} | {profiles.velocity[i]:.3f} | "
+                f"{profiles.Kxx[i] * 1e3:.2f} | {profiles.Kzz[i] * 1e3:.2f} | {profiles.solid_fraction[i] * profiles.Kzz[i] * 1e3:.2f} |"
+            )
+        lines.append("")
+    lines += [
+        "## Intruder rise",
+        "",
+        "Rise velocity: slope of z(t) between 25 % and 75 % of the way from the release height to the plateau "
+        "(the mean height over the last fifth of the run). Predicted: dz/dt = β F(z) integrated from the release "
+        "height with the cell's pooled β of each form (no chute data used): final height (mm) / rise velocity (mm/s).",
+        "",
+        "| run | s/s̄ | start (mm) | plateau (mm) | rise (mm/s) | t 25 %, 75 % (s) | " + " | ".join(FORMS) + " |",
+        "|---|---|---|---|---|---|" + "---|" * len(FORMS),
+    ]
+    for r in result["rises"]:
+        preds = " | ".join(
+            f"{r['predicted_with_cell_coefficient'][name]['final_height'] * 1e3:.0f} / {r['predicted_with_cell_coefficient'][name]['rise_velocity'] * 1e3:.1f}"
+            for name in FORMS
+        )
+        lines.append(
+            f"| {r['run']} | {r['size_ratio']:g} | {r['start'] * 1e3:.0f} | {r['plateau'] * 1e3:.0f} | {r['velocity'] * 1e3:.1f} | "
+            f"{r['t_low']:.1f}, {r['t_high']:.1f} | {preds} |"
+        )
+    lines += [
+        "",
+        "## One coefficient per form fitted to the chute's rise (all sizes, layers below the surface layer)",
+        "",
+        "| form | β (chute) | β (cell, pooled) | R² uncentred | R² centred | layers |",
+        "|---|---|---|---|---|---|",
+    ]
+    for name, fit in result["chute_fits"].items():
+        lines.append(f"| {name} | {fit['coefficient']:+.3g} | {fit['cell_coefficient']:+.3g} | {fit['r2_uncentred']:.3f} | {fit['r2']:.3f} | {fit['n_layers']} |")
+    return "\n".join(lines) + "\n"
