@@ -7,7 +7,7 @@ import pytest
 from analytic import column_field
 
 from popbal import fit_drag_rate, steady_intruder
-from popbal.solvers.steady import IllConditionedSteadyState
+from popbal.solvers.stationary import IllConditionedSteadyState
 
 
 def strong_gradient_column():

@@ -28,7 +28,7 @@ def measure(shape: tuple[int, int], solver: str) -> dict[str, float]:
     from popbal import IntruderTransport, SegregationParameters, perpetual_avalanche
     from popbal.solvers.backends import make_factorizer
     from popbal.solvers.multilevel import multilevel_stationary_distribution
-    from popbal.solvers.steady import relative_residual, stationary_distribution
+    from popbal.solvers.stationary import relative_residual, stationary_distribution
 
     field = perpetual_avalanche(shape)
     transport = IntruderTransport(field)

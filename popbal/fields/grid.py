@@ -27,6 +27,9 @@ class OpenFaces:
         Face length, m.
     spacing : ndarray
         Distance between the two cell centres, m.
+    lower_weight : ndarray
+        Weight of the lower cell's value in the linear interpolation to the face,
+        ``w_U / (w_L + w_U)`` with ``w`` the cell widths normal to the face (½ on uniform grids).
     """
 
     n_x: int
@@ -36,6 +39,7 @@ class OpenFaces:
     upper: np.ndarray
     length: np.ndarray
     spacing: np.ndarray
+    lower_weight: np.ndarray
 
     def gather(self, x_face_values: np.ndarray, z_face_values: np.ndarray) -> np.ndarray:
         """Flatten values on (nx + 1, nz) x-faces and (nx, nz + 1) z-faces to open-face order."""
@@ -164,6 +168,8 @@ class RectilinearGrid:
         index = np.arange(nx * nz).reshape(nx, nz)
         ix, jx = np.nonzero(self.open_x_faces)
         iz, jz = np.nonzero(self.open_z_faces)
+        lower_width = np.concatenate((self.dx[ix - 1], self.dz[jz - 1]))
+        upper_width = np.concatenate((self.dx[ix], self.dz[jz]))
         return OpenFaces(
             n_x=int(ix.size),
             x_index=(ix, jx),
@@ -172,6 +178,7 @@ class RectilinearGrid:
             upper=np.concatenate((index[ix, jx], index[iz, jz])),
             length=np.concatenate((self.dz[jx], self.dx[iz])),
             spacing=np.concatenate((self.x_face_spacing[ix], self.z_face_spacing[jz])),
+            lower_weight=upper_width / (lower_width + upper_width),
         )
 
     def connected_components(self) -> int:

@@ -9,7 +9,8 @@ from tqdm import tqdm
 from popbal.closures import Closure
 from popbal.fields.kinematic import KinematicField
 from popbal.fitting.distances import Distance, density_probabilities, probability_distance
-from popbal.solvers.steady import IllConditionedSteadyState, steady_intruder
+from popbal.solvers.stationary import IllConditionedSteadyState
+from popbal.solvers.steady import steady_intruder
 
 
 class MisfitSearch:

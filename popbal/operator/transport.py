@@ -11,7 +11,7 @@ import scipy.sparse as sp
 from popbal.closures import SegregationParameters, diffusivity, segregation_velocity
 from popbal.fields.differences import face_interpolate
 from popbal.fields.kinematic import KinematicField
-from popbal.operator.scharfetter_gummel import face_coefficients
+from popbal.operator.schemes import ExponentialFitting, FaceData, FaceScheme
 
 
 @dataclass(frozen=True, eq=False)
@@ -111,19 +111,31 @@ class IntruderTransport:
         data = self._face_data
         return data["bulk"] + segregation_velocity(data["divergence"], fraction, params.c)
 
-    def rates(self, size_ratio: float, params: SegregationParameters) -> TransferRates:
-        """Transfer rates for an intruder of size ``size_ratio · s̄``."""
+    def rates(
+        self, size_ratio: float, params: SegregationParameters, scheme: FaceScheme | None = None
+    ) -> TransferRates:
+        """Transfer rates for an intruder of size ``size_ratio · s̄``.
+
+        Parameters
+        ----------
+        size_ratio : float
+            s/s̄.
+        params : SegregationParameters
+        scheme : FaceScheme, optional
+            Face-flux scheme; exponential fitting (positive) by default.
+        """
         fraction = params.intruder_fraction(size_ratio)
         data = self._face_data
         faces = self.grid.faces
-        a, b = face_coefficients(
-            self.face_drift(size_ratio, params),
-            diffusivity(data["face_pressure"], fraction, params.tau),
-            diffusivity(data["lower_pressure"], fraction, params.tau),
-            diffusivity(data["upper_pressure"], fraction, params.tau),
-            faces.spacing,
-            params.closure,
+        face_data = FaceData(
+            drift=self.face_drift(size_ratio, params),
+            face_diffusivity=diffusivity(data["face_pressure"], fraction, params.tau),
+            lower_diffusivity=diffusivity(data["lower_pressure"], fraction, params.tau),
+            upper_diffusivity=diffusivity(data["upper_pressure"], fraction, params.tau),
+            spacing=faces.spacing,
+            lower_weight=faces.lower_weight,
         )
+        a, b = (scheme or ExponentialFitting()).coefficients(face_data, params.closure)
         return TransferRates(
             lower=faces.lower,
             upper=faces.upper,

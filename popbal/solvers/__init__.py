@@ -2,7 +2,8 @@
 
 from popbal.solvers.pypde import IntruderPDE
 from popbal.solvers.results import IntruderDensity
-from popbal.solvers.steady import IllConditionedSteadyState, stationary_distribution, steady_intruder
+from popbal.solvers.stationary import IllConditionedSteadyState, stationary_distribution
+from popbal.solvers.steady import steady_intruder
 from popbal.solvers.transient import IntruderEvolution, evolve_intruder
 
 __all__ = [

@@ -19,6 +19,7 @@ import scipy.sparse as sp
 from scipy.sparse.linalg import LinearOperator, gmres, spilu
 
 from popbal.fields.grid import RectilinearGrid
+from popbal.solvers.stationary import stationary_distribution
 
 #: Levels with at most this many cells are solved by a direct LU.
 DIRECT_LIMIT = 200_000
@@ -80,7 +81,6 @@ def multilevel_stationary_distribution(
     info : dict
         ``cells`` per level (fine to coarse) and ``iterations`` of GMRES per iterative level.
     """
-    from popbal.solvers.steady import stationary_distribution
 
     level = Level(grid.shape, np.flatnonzero(grid.mask.ravel()), grid.cell_area.ravel()[grid.mask.ravel()])
     generators, prolongations, sizes = [sp.csr_matrix(generator)], [], [level.cells.size]

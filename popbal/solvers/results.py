@@ -8,7 +8,10 @@ from typing import Any
 import numpy as np
 
 from popbal.closures import SegregationParameters
+from popbal.fields.grid import RectilinearGrid
 from popbal.fields.kinematic import KinematicField
+from popbal.fields.remap import remap_density
+from popbal.solvers.accuracy import DensityMoments, ErrorEstimate, density_moments
 
 
 class OnField:
@@ -46,7 +49,14 @@ class IntruderDensity(OnField):
     solve_time : ndarray, shape (ns,)
         Wall time per size, s.
     info : dict
-        Solver-specific diagnostics.
+        Solver-specific diagnostics (per-size ``levels``: cells, Picard steps, times).
+    grids : list of RectilinearGrid
+        The grid each size was solved on (non-uniform, subdividing the field's grid).
+    native_densities : list of ndarray
+        Each size's density on its own grid, 1/m²; ``density_xzs`` is their conservative
+        remap onto the field's grid.
+    estimates : list of ErrorEstimate
+        Estimated discretisation error of each size's native density.
     """
 
     field: KinematicField
@@ -57,6 +67,39 @@ class IntruderDensity(OnField):
     solve_time: np.ndarray
     info: dict[str, Any] = field(default_factory=dict)
     scalar: bool = False
+    grids: list[RectilinearGrid] = field(default_factory=list)
+    native_densities: list[np.ndarray] = field(default_factory=list)
+    estimates: list[ErrorEstimate] = field(default_factory=list)
+
+    @property
+    def error_estimate(self) -> ErrorEstimate | list[ErrorEstimate]:
+        """Estimated error against the PDE's solution (L1, centroid, widths): one per size."""
+        return self.estimates[0] if self.scalar else list(self.estimates)
+
+    def moments(self, k: int = 0) -> DensityMoments:
+        """Centroid and standard deviations (m) of the k-th size, on its own grid."""
+        return density_moments(self.grids[k], self.native_densities[k])
+
+    def on_grid(self, x_edges: np.ndarray, z_edges: np.ndarray) -> np.ndarray:
+        """Densities remapped conservatively onto any rectilinear grid, 1/m².
+
+        Parameters
+        ----------
+        x_edges, z_edges : array_like
+            Strictly increasing cell edges, m.
+
+        Returns
+        -------
+        ndarray
+            (nx, nz) for one size, (nx, nz, ns) for a sequence; probability outside the
+            new grid's range is dropped.
+        """
+        layers = [
+            remap_density(np.where(g.mask, d, 0.0), g.x_edges, g.z_edges, x_edges, z_edges)
+            for g, d in zip(self.grids, self.native_densities)
+        ]
+        stacked = np.stack(layers, axis=-1)
+        return stacked[..., 0] if self.scalar else stacked
 
     @property
     def density(self) -> np.ndarray:

@@ -1,94 +1,36 @@
-"""Direct sparse steady state of the intruder equation."""
+"""Steady state of the intruder equation: the public entry point and the field-grid solve."""
 
 from __future__ import annotations
 
 import time
 from collections.abc import Sequence
 
+from typing import Literal, get_args
+
 import numpy as np
-import scipy.sparse as sp
 
 from popbal.closures import DEFAULT_CORRELATION_TIME, DEFAULT_DRAG_RATE, Closure, StressScaling
 from popbal.fields.kinematic import KinematicField
 from popbal.operator.transport import IntruderTransport
+from popbal.checks import require_choice, require_positive
+from popbal.closures import SegregationParameters
+from popbal.fields.reconstruction import reconstructed_field
+from popbal.fields.remap import remap_density
+from popbal.solvers.accuracy import ErrorEstimate, richardson_estimate
+from popbal.solvers.adaptive import SCHEME_ORDERS, adaptive_steady, solve_on_grid
 from popbal.solvers.arguments import require_field, segregation_parameters, size_ratio_array
-from popbal.solvers.backends import Factorizer, Solver, choose_solver, make_factorizer
+from popbal.solvers.backends import SOLVERS, Solver, choose_solver, make_factorizer
 from popbal.solvers.multilevel import multilevel_stationary_distribution
+from popbal.solvers.stationary import relative_residual, stationary_distribution
 from popbal.solvers.results import IntruderDensity
 
 
-#: Negative probabilities beyond this fraction of the peak are not round-off.
-NEGATIVE_TOLERANCE = 1e-12
+Resolution = Literal["auto", "field"]
+RESOLUTIONS: tuple[str, ...] = get_args(Resolution)
+Scheme = Literal["corrected", "exponential_fitting"]
 
-_STRONG_DRIFT = (
-    "the cell Péclet number |û| h / D is so large that the exponentially fitted fluxes against the drift "
-    "underflow; raise tau, raise c (a weaker drift), or refine the grid"
-)
-
-
-class IllConditionedSteadyState(ValueError):
-    """The steady system cannot be solved accurately: the drift overwhelms the diffusion."""
-
-
-def relative_residual(generator: sp.spmatrix, mass: np.ndarray) -> float:
-    """``Σ|Q m| / Σ(|Q| m)``: net probability imbalance over gross exchange (dimensionless)."""
-    gross = float(np.sum(abs(generator) @ mass))
-    return float(np.sum(np.abs(generator @ mass))) / gross if gross > 0 else 0.0
-
-
-def stationary_distribution(generator: sp.csc_matrix, lu: Factorizer | None = None, pin: int = 0) -> np.ndarray:
-    """Probabilities ``m ≥ 0`` with ``Q m = 0`` and ``Σ m = 1``, by sparse LU.
-
-    Row and column ``pin`` are removed and ``m_pin = 1`` is imposed; the reduced
-    matrix is a non-singular M-matrix for an irreducible generator, so the
-    solve needs no pivoting. The result is then normalised. When the pinned cell
-    holds very little probability (1e-18 of the peak, say), round-off can leave
-    cells at about −1e-16 of the peak; the system is then solved once more with
-    the pin on the most probable cell, which removes them.
-
-    Parameters
-    ----------
-    generator : csc_matrix, shape (n, n)
-        Columns sum to zero, off-diagonal entries ≥ 0.
-    lu : Factorizer, optional
-        Factoriser reused across matrices with the same sparsity pattern (SuperLU by default).
-    pin : int
-        Cell whose equation is first replaced by the normalisation.
-    """
-    lu = lu or make_factorizer()
-    mass = _pinned_solution(generator, lu, pin)
-    if mass.min() < 0:
-        mass = _pinned_solution(generator, lu, int(np.argmax(mass)))
-    if mass.min() < -NEGATIVE_TOLERANCE * mass.max():
-        raise IllConditionedSteadyState(
-            f"the steady solve lost accuracy: probabilities down to {mass.min() / mass.max():.2g} of the peak "
-            f"remain negative; {_STRONG_DRIFT}"
-        )
-    return mass
-
-
-def _pinned_solution(generator: sp.csc_matrix, lu: Factorizer, pin: int) -> np.ndarray:
-    n = generator.shape[0]
-    if n == 1:
-        return np.ones(1)
-    keep = np.concatenate((np.arange(pin), np.arange(pin + 1, n)))
-    reduced = generator[keep][:, keep]
-    rhs = -generator[keep, pin].toarray().ravel()
-    try:
-        solution = lu.factorize(reduced).solve(rhs)
-    except RuntimeError as error:  # SuperLU: "Factor is exactly singular"
-        traps = int(np.sum(generator.diagonal() == 0))
-        raise IllConditionedSteadyState(
-            f"the steady system is singular ({error}): {traps} cells have no outflow at all, because {_STRONG_DRIFT}"
-        ) from error
-    mass = np.empty(n)
-    mass[keep] = solution
-    mass[pin] = 1.0
-    if not np.all(np.isfinite(mass)):
-        raise IllConditionedSteadyState(
-            f"the steady solve overflowed: the density spans more than the float64 range; {_STRONG_DRIFT}"
-        )
-    return mass / mass.sum()
+#: Default accuracy: estimated relative error of the widths (and of the centroid, relative to the width).
+DEFAULT_ACCURACY = 0.01
 
 
 def steady_intruder(
@@ -100,11 +42,18 @@ def steady_intruder(
     *,
     scaling: StressScaling | None = None,
     solver: Solver = "auto",
+    resolution: Resolution = "auto",
+    scheme: Scheme = "corrected",
+    accuracy: float = DEFAULT_ACCURACY,
+    estimate_error: bool = True,
 ) -> IntruderDensity:
-    """Steady position density of a single intruder, by a direct sparse solve.
+    """Steady position density of a single intruder, converged to the PDE's solution.
 
-    Solves ``Q m = 0`` with ``Σ m = 1`` for the probabilities ``m = P V`` of the
-    finite-volume generator (Scharfetter–Gummel fluxes, zero-flux walls).
+    By default each size is solved on a grid of its own that subdivides the field's
+    cells where the probability lives (:mod:`popbal.solvers.adaptive`), with the
+    kinematics rebuilt there, by a second-order scheme that keeps densities
+    non-negative (:mod:`popbal.solvers.corrected`); the grid is refined until the
+    Richardson estimate of the width error is below ``accuracy``.
 
     Parameters
     ----------
@@ -123,13 +72,31 @@ def steady_intruder(
     solver : {"auto", "superlu", "pardiso", "iterative"}
         ``superlu``: direct sparse LU (non-negative results). ``pardiso``: the optional
         pypardiso package. ``iterative``: aggregation cascade with ILU-GMRES, for grids
-        whose LU does not fit in memory. ``auto``: SuperLU unless its estimated memory
-        exceeds half the available memory.
+        whose LU does not fit in memory (``resolution="field"`` with exponential fitting
+        only). ``auto``: SuperLU unless its estimated memory exceeds half the available memory.
+    resolution : {"auto", "field"}
+        ``auto``: a solution grid per size, refined to ``accuracy``. ``field``: the
+        field's own grid (fast; not converged at high cell Péclet number).
+    scheme : {"corrected", "exponential_fitting"}
+        ``corrected``: second order, non-negative (default). ``exponential_fitting``:
+        Scharfetter–Gummel alone (first order at high cell Péclet number).
+    accuracy : float
+        Largest estimated relative error of the widths (``resolution="auto"``).
+    estimate_error : bool
+        With ``resolution="field"``, also solve on the field's grid refined by 2 to
+        estimate the error (4× the cost); ``resolution="auto"`` always estimates it.
 
     Returns
     -------
     IntruderDensity
-        ``.density`` in 1/m² with ``∫ density dA = 1``; ``.residual`` per size.
+        ``.density`` in 1/m² on the field's grid (conservative remap) with
+        ``∫ density dA = 1``; ``.grids`` and ``.native_densities`` per size;
+        ``.error_estimate``; ``.residual`` per size.
+
+    Raises
+    ------
+    AccuracyNotReached
+        If ``accuracy`` needs a grid beyond the memory budget.
 
     Examples
     --------
@@ -137,15 +104,54 @@ def steady_intruder(
     >>> result = popbal.steady_intruder(popbal.perpetual_avalanche((62, 12)), 3.4)
     >>> round(float(result.total_probability()[0]), 12)
     1.0
+    >>> result.error_estimate.relative_width < 0.01
+    True
     """
     field = require_field(field)
     ratios, scalar = size_ratio_array(size_ratio)
     params = segregation_parameters(c, tau, closure, scaling)
+    require_choice("resolution", resolution, RESOLUTIONS)
+    require_choice("scheme", scheme, tuple(SCHEME_ORDERS))
+    accuracy = require_positive("accuracy", accuracy)
+    require_choice("solver", solver, SOLVERS)
+    if resolution == "field" and scheme == "exponential_fitting":
+        result = _steady_on_field_grid(field, ratios, params, solver, scalar)
+        if estimate_error:
+            result.estimates.extend(_field_grid_estimate(result, scheme, k) for k in range(ratios.size))
+        return result
+    solver = "superlu" if solver in ("auto", "iterative") else solver
+    density = np.zeros(field.shape + (ratios.size,))
+    residual, elapsed = np.zeros(ratios.size), np.zeros(ratios.size)
+    result = IntruderDensity(field, ratios, params, density, residual, elapsed, {"method": solver, "scheme": scheme, "resolution": resolution, "levels": []}, scalar)
+    for k, ratio in enumerate(ratios):
+        start = time.perf_counter()
+        if resolution == "auto":
+            solution = adaptive_steady(field, ratio, params, accuracy=accuracy, scheme=scheme, solver=solver)
+            solve, levels = solution.solve, solution.levels
+            result.estimates.append(solution.error_estimate)
+        else:
+            solve = solve_on_grid(field, ratio, params, scheme, solver=solver)
+            levels = [solve.info]
+        elapsed[k] = time.perf_counter() - start
+        residual[k] = solve.residual
+        result.grids.append(solve.grid)
+        result.native_densities.append(solve.density)
+        result.info["levels"].append(levels)
+        density[..., k] = remap_density(solve.density, solve.grid.x_edges, solve.grid.z_edges, field.grid.x_edges, field.grid.z_edges)
+        if resolution == "field" and estimate_error:
+            result.estimates.append(_field_grid_estimate(result, scheme, k))
+    return result
+
+
+def _steady_on_field_grid(
+    field: KinematicField, ratios: np.ndarray, params: SegregationParameters, solver: str, scalar: bool
+) -> IntruderDensity:
+    """Exponential fitting on the field's own grid (direct, PARDISO or the multilevel solver)."""
     transport = IntruderTransport(field)
     area = field.grid.cell_area.ravel()[transport.active]
     solver = choose_solver(solver, int(transport.active.size))
     lu = make_factorizer(solver) if solver != "iterative" else None
-    info: dict = {"method": solver}
+    info: dict = {"method": solver, "scheme": "exponential_fitting", "resolution": "field"}
     density = np.zeros(field.shape + (ratios.size,))
     residual = np.zeros(ratios.size)
     elapsed = np.zeros(ratios.size)
@@ -162,4 +168,17 @@ def steady_intruder(
         layer = np.zeros(field.grid.mask.size)
         layer[transport.active] = mass / area
         density[..., k] = layer.reshape(field.shape)
-    return IntruderDensity(field, ratios, params, density, residual, elapsed, info, scalar)
+    grids = [field.grid] * ratios.size
+    natives = [density[..., k] for k in range(ratios.size)]
+    return IntruderDensity(field, ratios, params, density, residual, elapsed, info, scalar, grids, natives)
+
+
+def _field_grid_estimate(result: IntruderDensity, scheme: str, k: int) -> ErrorEstimate:
+    """Error of the k-th field-grid density from a second solve on the grid refined by 2."""
+    field = result.field
+    nx, nz = field.shape
+    finer = reconstructed_field(field, np.full(nx, 2), np.full(nz, 2))
+    fine = solve_on_grid(finer, float(result.size_ratios[k]), result.params, scheme)
+    return richardson_estimate(
+        fine.grid, fine.density, field.grid, result.native_densities[k], order=SCHEME_ORDERS[scheme], of="coarse"
+    )

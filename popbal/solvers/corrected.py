@@ -1,0 +1,181 @@
+r"""Second-order steady states that stay non-negative: a capped correction of exponential fitting.
+
+The steady state of the central scheme (second order, not positive at cell
+Péclet numbers above 2) is sought as the stationary vector of a generator that
+*is* positive. On each face the central flow exceeds the exponentially fitted
+one by the correction
+
+.. math::
+    C = (a_c - a_e)\,m_L/V_L\,\ell - (b_c - b_e)\,m_U/V_U\,\ell ,
+
+which is capped at ``cap`` times the face's exponentially fitted gross flow
+``a_e m_L/V_L ℓ + b_e m_U/V_U ℓ`` (``cap = 1``): where a face is resolved the
+correction is a fraction of the gross flow and the cap is idle; it acts only
+where the density changes by a large factor from one cell to the next (the far
+tails), and there it limits the scheme towards exponential fitting. The
+correction is then written as a rate out of its donor cell,
+``C⁺/m_L`` forward or ``C⁻/m_U`` backward, and added to the exponentially
+fitted rates. The Picard iteration
+
+.. math::
+    m_{k+1} = \operatorname{stat}\bigl(Q_e + Q_C(m_k)\bigr)
+
+solves one M-matrix system per step.
+
+**Why the result is a probability distribution.** Every generator of the
+iteration has non-negative off-diagonal rates (exponential fitting's plus a
+non-negative correction rate), columns that sum to zero and at least the
+exponentially fitted connections of the grid, so it is irreducible on a
+connected bed: by Perron–Frobenius its stationary vector is unique and
+strictly positive, and the pinned LU without pivoting computes it with the
+M-matrix sign pattern (:func:`popbal.solvers.stationary.stationary_distribution`).
+Probability is conserved because every rate moves probability between two
+cells. At the fixed point, ``Q_e m + C(m) = 0``: the capped central scheme holds
+exactly, and the returned ``change`` is the L1 size of the last Picard step.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from popbal.operator.transport import TransferRates
+from popbal.solvers.backends import Factorizer, make_factorizer
+from popbal.solvers.stationary import stationary_distribution
+
+#: Cap of the correction flow, as a multiple of the face's exponentially fitted gross flow.
+CORRECTION_CAP = 1.0
+#: Picard iterations stop when the L1 change of the probabilities falls below this.
+PICARD_TOLERANCE = 1e-4
+#: At most this many Picard steps.
+MAX_PICARD_STEPS = 60
+#: Number of earlier steps combined by Anderson acceleration.
+ANDERSON_DEPTH = 4
+
+
+def _anderson_step(values: list[np.ndarray], residuals: list[np.ndarray]) -> np.ndarray:
+    """Anderson-accelerated next input from the recent map images and residuals."""
+    if len(values) == 1:
+        return values[-1]
+    d_residual = np.diff(np.array(residuals), axis=0).T
+    d_value = np.diff(np.array(values), axis=0).T
+    gamma, *_ = np.linalg.lstsq(d_residual, residuals[-1], rcond=None)
+    return values[-1] - d_value @ gamma
+
+
+@dataclass(frozen=True)
+class CorrectedSolve:
+    """Outcome of :func:`corrected_stationary_distribution`.
+
+    Attributes
+    ----------
+    mass : ndarray
+        Cell probabilities on the active cells, ≥ 0, summing to 1.
+    iterations : int
+        Picard steps taken.
+    change : float
+        L1 change of the last step (dimensionless).
+    capped_fraction : float
+        Fraction of faces where the cap limited the correction.
+    generator : scipy.sparse.csc_matrix
+        The positive generator whose stationary vector ``mass`` is.
+    """
+
+    mass: np.ndarray
+    iterations: int
+    change: float
+    capped_fraction: float
+    generator: object
+
+
+def corrected_stationary_distribution(
+    low: TransferRates,
+    high: TransferRates,
+    active: np.ndarray,
+    *,
+    initial: np.ndarray | None = None,
+    lu: Factorizer | None = None,
+    tolerance: float = PICARD_TOLERANCE,
+    max_iterations: int = MAX_PICARD_STEPS,
+    cap: float = CORRECTION_CAP,
+    history: list | None = None,
+) -> CorrectedSolve:
+    """Steady probabilities of the capped high-order scheme, by Picard iteration on positive generators.
+
+    Parameters
+    ----------
+    low : TransferRates
+        Rates of a positive scheme (exponential fitting), 1/s.
+    high : TransferRates
+        Rates of the high-order scheme on the same faces (may be negative), 1/s.
+    active : ndarray of int
+        Flat indices of the active cells.
+    initial : ndarray, optional
+        Starting probabilities on the active cells (> 0); the stationary vector of ``low`` by default.
+    lu : Factorizer, optional
+        Factoriser reused between steps (same sparsity pattern).
+    tolerance : float
+        L1 change at which the iteration stops.
+    max_iterations : int
+        Largest number of Picard steps; the last iterate is returned either way (it is
+        always the exact stationary vector of a positive generator; ``change`` tells how
+        far it is from the fixed point).
+    cap : float
+        Cap of the correction flow, multiple of the low-order gross flow (> 0).
+
+    Returns
+    -------
+    CorrectedSolve
+    """
+    lu = lu or make_factorizer()
+    position = np.full(low.n_cells, -1)
+    position[active] = np.arange(active.size)
+    lower, upper = position[low.lower], position[low.upper]
+    extra_forward = high.forward - low.forward
+    extra_backward = high.backward - low.backward
+    total_rate = low.forward + low.backward
+    if initial is None:
+        mass = stationary_distribution(low.generator(active), lu)
+    else:
+        mass = np.asarray(initial, dtype=float) / np.sum(initial)
+    tiny = np.finfo(float).tiny
+
+    def picard_map(m: np.ndarray) -> tuple[np.ndarray, object, float]:
+        m_lower, m_upper = m[lower], m[upper]
+        correction = extra_forward * m_lower - extra_backward * m_upper
+        # the donor is the cell the correction flows out of; its extra rate is at most cap · total_rate
+        limit = cap * total_rate * np.where(correction > 0, m_lower, m_upper)
+        saturated = float(np.mean(np.abs(correction) > 0.5 * limit)) if correction.size else 0.0
+        correction = limit * np.tanh(np.divide(correction, limit, out=np.zeros_like(limit), where=limit > 0))
+        forward = low.forward + np.where(correction > 0, correction / np.maximum(m_lower, tiny), 0.0)
+        backward = low.backward + np.where(correction < 0, -correction / np.maximum(m_upper, tiny), 0.0)
+        generator = TransferRates(low.lower, low.upper, forward, backward, low.n_cells).generator(active)
+        return stationary_distribution(generator, lu, pin=int(np.argmax(m))), generator, saturated
+
+    values: list[np.ndarray] = []
+    residuals: list[np.ndarray] = []
+    change, iterations = np.inf, 0
+    for iterations in range(1, max_iterations + 1):
+        image, generator, capped = picard_map(mass)
+        residual = image - mass
+        change = float(np.abs(residual).sum())
+        if history is not None:
+            history.append(change)
+        if change < tolerance:
+            mass = image
+            break
+        if residuals and change > float(np.abs(residuals[-1]).sum()):
+            # the accelerated step made things worse: restart from a plain Picard step
+            values.clear()
+            residuals.clear()
+        values.append(image)
+        residuals.append(residual)
+        del values[: -ANDERSON_DEPTH - 1], residuals[: -ANDERSON_DEPTH - 1]
+        mass = _anderson_step(values, residuals)
+        # the map's input must be positive; its output always is
+        mass = np.maximum(mass, tiny)
+        mass /= mass.sum()
+    else:
+        mass = image
+    return CorrectedSolve(mass, iterations, change, capped, generator)
