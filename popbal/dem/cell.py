@@ -26,6 +26,16 @@ from popbal.checks import require_positive
 #: Gravitational acceleration, m/s².
 GRAVITY = 9.81
 
+#: Tooth pitch of a GT2 timing belt, m.
+GT2_PITCH = 2e-3
+#: Width of a GT2-like tooth, m: each tooth is a column of disks of this diameter ...
+GT2_TOOTH = 1e-3
+#: ... stacked this many high (2 mm deep teeth with 1 mm gaps between them).
+GT2_ROWS = 2
+
+#: Belt kinds: touching disks of the grain size, or GT2-like teeth much smaller than the grains.
+BELTS = ("disks", "gt2")
+
 
 @dataclass(frozen=True)
 class IntruderSet:
@@ -87,6 +97,10 @@ class DEMCell:
         Intruders placed in the bed (they replace bulk grains of the same total area).
     seed : int
         Seed of the diameters and of the initial positions.
+    belt : str
+        ``"disks"``: touching disks of the mean grain diameter (grain-sized teeth);
+        ``"gt2"``: GT2-like teeth, 1 mm wide and 2 mm deep at 2 mm pitch (two stacked
+        1 mm disks per tooth), much smaller than the grains, like the paper's belt.
     """
 
     length: float = 0.496
@@ -104,8 +118,11 @@ class DEMCell:
     timestep_fraction: float = 1.0 / 30.0
     intruders: tuple[IntruderSet, ...] = field(default_factory=tuple)
     seed: int = 1
+    belt: str = "disks"
 
     def __post_init__(self) -> None:
+        if self.belt not in BELTS:
+            raise ValueError(f"belt must be one of {BELTS}, got {self.belt!r}")
         for name in (
             "length",
             "fill_depth",
@@ -174,19 +191,35 @@ class DEMCell:
         return self.length + 2.0 * self.wall_gap
 
     @property
+    def belt_particle_diameter(self) -> float:
+        """Diameter of the belt particles, m."""
+        return self.diameter if self.belt == "disks" else GT2_TOOTH
+
+    @property
+    def belt_rows(self) -> int:
+        """Belt particles stacked per tooth."""
+        return 1 if self.belt == "disks" else GT2_ROWS
+
+    @property
+    def n_teeth(self) -> int:
+        """Number of teeth around the box (touching grain-sized disks, or GT2 teeth)."""
+        pitch = self.diameter if self.belt == "disks" else GT2_PITCH
+        return max(round(self.box_length / pitch), 2)
+
+    @property
     def n_belt(self) -> int:
-        """Number of belt particles: touching disks of the mean diameter around the box."""
-        return max(round(self.box_length / self.diameter), 2)
+        """Number of belt particles."""
+        return self.n_teeth * self.belt_rows
 
     @property
     def belt_spacing(self) -> float:
-        """Centre spacing of the belt particles, m."""
-        return self.box_length / self.n_belt
+        """Pitch of the teeth, m."""
+        return self.box_length / self.n_teeth
 
     @property
     def belt_top(self) -> float:
-        """Height of the belt particles' tops above their centres (the origin of popbal's z), m."""
-        return 0.5 * self.diameter
+        """Height of the teeth's tops above the centres of the lowest belt row (the origin of popbal's z), m."""
+        return (self.belt_rows - 0.5) * self.belt_particle_diameter
 
     @property
     def grain_area(self) -> float:

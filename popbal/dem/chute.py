@@ -9,10 +9,12 @@ diameter (bumpy: the grains cannot slip over it). Gravity has the components
 base, z = 0 at the tops of the base disks). The contacts are those of the
 cell (:func:`popbal.dem.script.contact_model`).
 
-Intruders (atom type 3) are held fixed at ``release_height`` during the
-spin-up, while the flow develops around them, and released when sampling
-starts, so that each one's rise starts from the same height in a developed
-flow. Several intruders of a run are spaced evenly along the chute.
+Intruders (atom type 3) are tethered to ``release_height`` during the
+spin-up by a stiff vertical spring (LAMMPS ``fix spring/self ... y``: free to
+move with the flow along x, so they do not stand in it as fixed obstacles,
+which jammed a first run) and released when sampling starts, so that each
+one's rise starts from the same height in a developed flow. Several
+intruders of a run are spaced evenly along the chute.
 
 Sampling is the cell's: every ``sample_interval`` the velocity is sampled at
 the cell centres of a uniform grid the way PIV sees it
@@ -303,8 +305,9 @@ def chute_deck(chute: Chute, data_file: str = CHUTE_DATA) -> str:
     """LAMMPS commands that set up ``chute`` with its intruders held (the driver releases them).
 
     The bottom of the box is fixed (nothing passes the base), the top
-    shrink-wraps (saltating grains are never lost); the bulk grains integrate
-    under gravity, the base does not move.
+    shrink-wraps (saltating grains are never lost); the grains integrate under
+    gravity, the base does not move, and the intruders' heights are tethered
+    by :data:`TETHER_STIFFNESS` until :data:`RELEASE`.
     """
     gx, gz = chute.gravity_vector
     model = contact_model(chute)
@@ -331,7 +334,12 @@ def chute_deck(chute: Chute, data_file: str = CHUTE_DATA) -> str:
             "pair_style granular",
             f"pair_coeff * * {model}",
             f"fix gravity grains gravity {GRAVITY} vector {gx:.10g} {gz:.10g} 0",
-            "fix integrate bulk nve/sphere disc",
+            "fix integrate grains nve/sphere disc",
+            *(
+                [f"group intruders type {INTRUDER}", f"fix hold intruders spring/self {TETHER_STIFFNESS:.10g} y"]
+                if chute.n_intruders
+                else []
+            ),
             "fix plane all enforce2d",
             f"timestep {chute.timestep:.10g}",
             "thermo_style custom step time atoms ke",
@@ -341,8 +349,12 @@ def chute_deck(chute: Chute, data_file: str = CHUTE_DATA) -> str:
     )
 
 
+#: Stiffness of the springs that hold the intruders at their release height, N/m
+#: (the weight of a 4.9 intruder, 0.022 N, stretches it by 0.04 mm).
+TETHER_STIFFNESS = 500.0
+
 #: Commands that release the held intruders (run when sampling starts).
-RELEASE = ["unfix integrate", "fix integrate grains nve/sphere disc"]
+RELEASE = ["unfix hold"]
 
 
 def write_chute_input(chute: Chute, directory: str | Path) -> Path:
@@ -365,6 +377,8 @@ class ChuteRun(RunSamples):
         Mean down-slope velocity of the bulk grains in each frame, m/s.
     bulk_energy : ndarray, shape (n_frames,)
         Mean of |v|² over the bulk grains in each frame, m²/s².
+    spin_up_velocity : ndarray
+        Mean down-slope bulk velocity at the end of each second of the spin-up, m/s.
     lammps_version : int
     wall_time : float
         Seconds of wall-clock time, spin-up included.
@@ -377,6 +391,7 @@ class ChuteRun(RunSamples):
     sample_interval: float
     bulk_velocity: np.ndarray
     bulk_energy: np.ndarray
+    spin_up_velocity: np.ndarray
     lammps_version: int
     wall_time: float
     atom_steps_per_second: float
@@ -402,6 +417,7 @@ class ChuteRun(RunSamples):
             .mean(axis=1)
             .round(5)
             .tolist(),
+            "spin_up_velocity_1s": self.spin_up_velocity.round(5).tolist(),
             "bulk_energy_1s": self.bulk_energy[:n]
             .reshape(-1, per_second)
             .mean(axis=1)
@@ -518,13 +534,17 @@ def run_chute(
             spin_steps = round(spin_up / chute.timestep)
             chunk = max(round(1.0 / chute.timestep), 1)
             done = 0
+            spin_velocity = []
             while done < spin_steps:
                 done = advance(
                     lmp, min(chunk, spin_steps - done), done, n_atoms, chute.timestep, bar
                 )
-            for command in RELEASE:
-                lmp.command(command)
-            lmp.command("run 0 post no")  # set up the new integrator
+                kinds, v = atoms(lmp, ("type", "v"))
+                spin_velocity.append(float(v[kinds == BULK, 0].mean()))
+            if chute.n_intruders:
+                for command in RELEASE:
+                    lmp.command(command)
+                lmp.command("run 0 post no")  # set up without the tether
             halves = (
                 (EnsembleAccumulator(n_cells), EnsembleAccumulator(n_cells))
                 if sample_field
@@ -579,6 +599,7 @@ def run_chute(
         sample_interval=steps_per_sample * chute.timestep,
         bulk_velocity=bulk_velocity,
         bulk_energy=bulk_energy,
+        spin_up_velocity=np.array(spin_velocity),
         lammps_version=version,
         wall_time=wall,
         atom_steps_per_second=n_atoms * done / wall,

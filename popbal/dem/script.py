@@ -4,7 +4,7 @@ Atom types: 1 belt, 2 bulk grains, 3 intruders. The box is periodic in x (the
 belt wraps around it) and ``wall_gap`` longer than the cell at each end; the
 end walls are the x faces of a ``wall/gran/region`` block, because plane walls
 cannot sit in a periodic dimension. LAMMPS y is popbal's z plus
-:attr:`DEMCell.belt_top` (belt centres at y = 0).
+:attr:`DEMCell.belt_top` (the lowest row of belt centres at y = 0).
 """
 
 from __future__ import annotations
@@ -59,7 +59,9 @@ def initial_grains(cell: DEMCell) -> InitialGrains:
     rng = np.random.default_rng(cell.seed)
     d = cell.diameter
     spacing = 1.05 * d * (1 + cell.polydispersity)
-    belt_x = -cell.wall_gap + (np.arange(cell.n_belt) + 0.5) * cell.belt_spacing
+    teeth_x = -cell.wall_gap + (np.arange(cell.n_teeth) + 0.5) * cell.belt_spacing
+    belt_x = np.tile(teeth_x, cell.belt_rows)
+    belt_y = np.repeat(np.arange(cell.belt_rows) * cell.belt_particle_diameter, cell.n_teeth)
     per_row = int((cell.length - spacing) // spacing) + 1
     x_sites = 0.5 * spacing + spacing * np.arange(per_row)
     x_sites += 0.5 * (cell.length - x_sites[-1] - x_sites[0])
@@ -91,9 +93,11 @@ def initial_grains(cell: DEMCell) -> InitialGrains:
             np.full(intruder_ratio.size, INTRUDER),
         ]
     )
-    diameter = np.concatenate([np.full(cell.n_belt, d), bulk_d, intruder_ratio * d])
+    diameter = np.concatenate(
+        [np.full(cell.n_belt, cell.belt_particle_diameter), bulk_d, intruder_ratio * d]
+    )
     x = np.concatenate([belt_x, sx[chosen], ix])
-    y = np.concatenate([np.zeros(cell.n_belt), sy[chosen], iy])
+    y = np.concatenate([belt_y, sy[chosen], iy])
     top = max(
         3 * cell.fill_depth,
         float((y + 0.5 * diameter).max()) + 2 * cell.largest_diameter,

@@ -92,8 +92,6 @@ def analyse() -> None:
         chute = run.provenance["chute"]
         d, tilt = float(chute["diameter"]), float(chute["tilt"])
         profiles = chute_profiles(run, float(chute["areal_density"]))
-        profile_sets.append((path.stem, profiles, tilt, d))
-        closures = closure_profiles(profiles, tilt, d)
         surface = profiles.surface()
         velocity_1s = np.asarray(run.provenance["bulk_velocity_1s"])
         record = {
@@ -109,8 +107,13 @@ def analyse() -> None:
             "steadiness": steadiness(np.arange(1, velocity_1s.size + 1, dtype=float), velocity_1s),
             "surface": surface,
             "command": run.provenance.get("command", ""),
+            "spin_up_velocity_1s": run.provenance.get("spin_up_velocity_1s", []),
         }
         runs.append(record)
+        if record["steadiness"]["state"] == "jammed":
+            continue  # a bed at rest has no kinetic stress to test a closure on
+        profile_sets.append((path.stem, profiles, tilt, d))
+        closures = closure_profiles(profiles, tilt, d)
         z_track = run.intruder_positions[..., 1].astype(float)
         for k, ratio in enumerate(run.intruder_ratios):
             rise = rise_velocity(run.times, z_track[:, k])
@@ -140,9 +143,11 @@ def analyse() -> None:
         feature = np.column_stack([np.zeros(len(features)), features[:, k]])
         fit = fit_through_origin(target[:, :2], [feature], target[:, 2])
         chute_fits[name] = {"coefficient": float(fit.coefficients[0]), "r2_uncentred": fit.r2_uncentred, "r2": fit.r2, "n_layers": fit.n_blocks, "cell_coefficient": cell_fit[name]["coefficient"]}
-    name0, profiles0, tilt0, d0 = profile_sets[0]
+    if not profile_sets:
+        raise RuntimeError("every chute run is jammed: nothing to analyse")
+    _, _, tilt0, d0 = profile_sets[0]
     store_profiles(profile_sets, tilt0, d0)
-    figure(profile_sets, rises, paths)
+    figure(profile_sets)
     result = {"runs": runs, "rises": rises, "chute_fits": chute_fits}
     write_text_atomic(RESULTS / "chute.json", json.dumps(result, indent=2, default=float) + "\n")
     write_text_atomic(RESULTS / "chute.md", markdown(result, profile_sets))
@@ -166,7 +171,7 @@ def store_profiles(profile_sets: list[tuple[str, ChuteProfiles, float, float]], 
     write_arrays(ROOT / "grids" / "dem_chute_profiles.npz", arrays, record)
 
 
-def figure(profile_sets: list[tuple[str, ChuteProfiles, float, float]], rises: list[dict[str, Any]], paths: list[Path]) -> None:
+def figure(profile_sets: list[tuple[str, ChuteProfiles, float, float]]) -> None:
     fig, axes = plt.subplots(1, 4, figsize=(14, 4))
     for name, profiles, _, _ in profile_sets:
         z = profiles.z * 1e3
@@ -175,10 +180,10 @@ def figure(profile_sets: list[tuple[str, ChuteProfiles, float, float]], rises: l
         axes[2].plot(profiles.Kzz * 1e3, z, label=f"{name} K_zz")
         axes[2].plot(profiles.Kxx * 1e3, z, ":", label=f"{name} K_xx")
         axes[2].plot(profiles.solid_fraction * np.nan_to_num(profiles.Kzz) * 1e3, z, "--", label=f"{name} φK_zz")
-    for path in paths:
-        run = load_run(path)
+    for name, *_ in profile_sets:
+        run = load_run(HERE / "runs" / f"{name}.npz")
         for k, ratio in enumerate(run.intruder_ratios):
-            axes[3].plot(run.times, run.intruder_positions[:, k, 1] * 1e3, label=f"{path.stem[6:]} {ratio:g}")
+            axes[3].plot(run.times, run.intruder_positions[:, k, 1] * 1e3, label=f"{name[6:]} {ratio:g}")
     axes[0].set_xlabel("solid fraction φ")
     axes[1].set_xlabel("ū_x (m/s)")
     axes[2].set_xlabel("K (1e-3 m²/s²)")
@@ -201,14 +206,16 @@ def markdown(result: dict[str, Any], profile_sets: list[tuple[str, ChuteProfiles
         "",
         "## Runs",
         "",
-        "| run | tilt (°) | disks | μ, μ_r, polydispersity | spin-up + sampled (s) | wall (s) | ū 1st / last quarter (m/s) | growth (1/s) | state | surface (mm) |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| run | tilt (°) | disks | μ, μ_r, polydispersity | spin-up + sampled (s) | wall (s) | ū spin-up, every 5 s (m/s) | ū 1st / last quarter (m/s) | growth (1/s) | state | surface (mm) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in result["runs"]:
         s = r["steadiness"]
         lines.append(
             f"| {r['name']} | {r['tilt']:g} | {r['n_grains']} | {r['friction']:g}, {r['rolling_friction']:g}, ±{r['polydispersity']:.0%} | "
-            f"{r['spin_up']:.0f} + {r['duration']:.0f} | {r['wall_time']:.0f} | {s['first_quarter']:.3f} / {s['last_quarter']:.3f} | "
+            f"{r['spin_up']:.0f} + {r['duration']:.0f} | {r['wall_time']:.0f} | "
+            f"{', '.join(f'{v:.2f}' for v in r['spin_up_velocity_1s'][4::5]) or 'not recorded'} | "
+            f"{s['first_quarter']:.3f} / {s['last_quarter']:.3f} | "
             f"{s['relative_growth']:+.4f} | {s['state']} | {r['surface'] * 1e3:.0f} |"
         )
     lines += ["", "## Profiles (every 4th layer; full arrays in `grids/dem_chute_profiles.npz`)", ""]

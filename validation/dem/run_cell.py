@@ -52,9 +52,15 @@ def main(argv: list[str] | None = None) -> None:
         "--sample-interval", type=float, default=0.02, help="time between samples, s"
     )
     parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument(
+        "--belt",
+        choices=("disks", "gt2"),
+        default="disks",
+        help="grain-sized disk teeth (default) or GT2-like 2 mm teeth",
+    )
     parser.add_argument("--output", type=Path, default=HERE / "runs")
     args = parser.parse_args(argv)
-    cell = DEMCell(intruders=args.intruders, seed=args.seed)
+    cell = DEMCell(intruders=args.intruders, seed=args.seed, belt=args.belt)
     print(
         f"{cell.n_grains} grains, {cell.n_belt} belt particles, {cell.n_intruders} intruders, "
         f"dt = {cell.timestep:.3g} s, base overlap {cell.base_overlap:.2%} of a diameter",

@@ -167,7 +167,7 @@ def main() -> None:
     pooled = {lag: _fits(parts, masks, x_edges, z_edges, rng, bootstrap=lag == MAIN_LAG, seeds=False) for lag, parts in pooled_parts.items()}
     residual_figure(pooled_parts[MAIN_LAG], masks["interior"], x_edges, z_edges, pooled[MAIN_LAG])
     record = {
-        "command": "python validation/dem/segregation.py " + shlex.join(sys.argv[1:]),
+        "command": " ".join(["python validation/dem/segregation.py", shlex.join(sys.argv[1:])]).strip(),
         "block_size": BLOCK * float(np.diff(grid.x_edges)[0]),
         "lags": [lag * interval for lag in LAGS],
         "main_lag": MAIN_LAG * interval,
@@ -233,6 +233,11 @@ def _fit_all(
     return out
 
 
+def _coefficients(fits: dict[str, Any]) -> list[float]:
+    """The one-form coefficients in the order of FORMS, then the two of the combined fit."""
+    return [fits[name]["coefficient"] for name in FORMS] + list(fits["combined"]["coefficients"])
+
+
 def _fits(parts: list[dict[str, Any]], masks: dict[str, np.ndarray], x_edges: np.ndarray, z_edges: np.ndarray, rng: np.random.Generator, *, bootstrap: bool, seeds: bool) -> dict[str, Any]:
     result: dict[str, Any] = {}
     for variant, mask in masks.items():
@@ -240,12 +245,13 @@ def _fits(parts: list[dict[str, Any]], masks: dict[str, np.ndarray], x_edges: np
         if bootstrap:
             draws = unit_bootstrap(
                 [p["sums"].counts.shape[0] for p in parts],
-                lambda weights: [_fit_all(parts, weights, mask, x_edges, z_edges)[name]["coefficient"] for name in FORMS],
+                lambda weights: _coefficients(_fit_all(parts, weights, mask, x_edges, z_edges)),
                 N_BOOT,
                 rng,
             )
             for k, name in enumerate(FORMS):
                 fits[name]["interval"] = np.percentile(draws[:, k], [2.5, 97.5]).tolist()
+            fits["combined"]["intervals"] = np.percentile(draws[:, len(FORMS) :], [2.5, 97.5], axis=0).T.tolist()
         if seeds:
             groups = parts[0]["sums"].unit_group
             for name in FORMS:
@@ -258,32 +264,31 @@ def _fits(parts: list[dict[str, Any]], masks: dict[str, np.ndarray], x_edges: np
 
 
 def residual_figure(parts: list[dict[str, Any]], mask: np.ndarray, x_edges: np.ndarray, z_edges: np.ndarray, pooled: dict[str, Any]) -> None:
-    """Residual û_obs − β F of the pooled density-weighted fit, per size, on the interior blocks."""
-    name = "density_weighted"
-    beta = pooled["interior"][name]["coefficient"]
-    k = FORMS.index(name)
-    fig, axes = plt.subplots(len(parts), 1, figsize=(9, 2.2 * len(parts)), sharex=True)
+    """Residual û_obs − β F of the pooled fits of two forms (columns), per size (rows), on the interior blocks."""
+    fig, axes = plt.subplots(len(parts), len(COMBINED), figsize=(15, 2.2 * len(parts)), sharex=True, squeeze=False)
     xc = 0.5 * (x_edges[1:] + x_edges[:-1]) * 1e3
     zc = 0.5 * (z_edges[1:] + z_edges[:-1]) * 1e3
-    for ax, part in zip(np.atleast_1d(axes), parts):
-        blocks = _observed([part], [None], x_edges, z_edges)
-        count = blocks["count"]
-        residual = blocks["target"] - beta * blocks["features"][:, 2 * k : 2 * k + 2]
-        shape = part["sums"].shape
-        good = mask.ravel() & (count >= 50)
-        magnitude = np.where(good, np.hypot(*residual.T), np.nan).reshape(shape)
-        image = ax.pcolormesh(x_edges * 1e3, z_edges * 1e3, magnitude.T * 1e3, cmap="viridis", vmin=0, vmax=20)
-        gx, gz = np.meshgrid(xc, zc, indexing="ij")
-        rx = np.where(good, residual[:, 0], np.nan).reshape(shape)
-        rz = np.where(good, residual[:, 1], np.nan).reshape(shape)
-        ax.quiver(gx, gz, rx, rz, color="w", scale=0.3, width=0.002)
-        ax.set_aspect("equal")
-        ax.set_ylabel("z (mm)")
-        ax.set_title(f"s/s̄ = {part['ratio']:g}: û_obs − β (1 − f) ∇·(ρ̄K)/ρ̄, β = {beta:+.3g} s", fontsize=9)
-        fig.colorbar(image, ax=ax, label="|residual| (mm/s)", fraction=0.02)
-    np.atleast_1d(axes)[-1].set_xlabel("x (mm)")
+    gx, gz = np.meshgrid(xc, zc, indexing="ij")
+    for column, name in enumerate(COMBINED):
+        beta = pooled["interior"][name]["coefficient"]
+        k = FORMS.index(name)
+        for ax, part in zip(axes[:, column], parts):
+            blocks = _observed([part], [None], x_edges, z_edges)
+            residual = blocks["target"] - beta * blocks["features"][:, 2 * k : 2 * k + 2]
+            shape = part["sums"].shape
+            good = mask.ravel() & (blocks["count"] >= 50)
+            magnitude = np.where(good, np.hypot(*residual.T), np.nan).reshape(shape)
+            image = ax.pcolormesh(x_edges * 1e3, z_edges * 1e3, magnitude.T * 1e3, cmap="viridis", vmin=0, vmax=20)
+            rx = np.where(good, residual[:, 0], np.nan).reshape(shape)
+            rz = np.where(good, residual[:, 1], np.nan).reshape(shape)
+            ax.quiver(gx, gz, rx, rz, color="w", scale=0.3, width=0.002)
+            ax.set_aspect("equal")
+            ax.set_ylabel("z (mm)")
+            ax.set_title(f"s/s̄ = {part['ratio']:g}: û_obs − β F, {name}, β = {beta:+.3g}", fontsize=9)
+            fig.colorbar(image, ax=ax, label="|residual| (mm/s)", fraction=0.02)
+        axes[-1, column].set_xlabel("x (mm)")
     fig.tight_layout()
-    fig.savefig(RESULTS / "dem_segregation_residuals.png", dpi=120)
+    fig.savefig(RESULTS / "dem_segregation_residuals.png", dpi=100)
     plt.close(fig)
 
 
@@ -356,8 +361,14 @@ def markdown(record: dict[str, Any], interval: float) -> str:
         "",
         f"Two forms together, {COMBINED[0]} + {COMBINED[1]} (interior, lag {lag * interval:.2f} s): "
         + "; ".join(
-            "{}: β = {:+.3g} s, {:+.3g}, R² {:.3f} (uncentred {:.3f})".format(
-                size, *fits["combined"]["coefficients"], fits["combined"]["r2"], fits["combined"]["r2_uncentred"]
+            "{}: β = {:+.3g} s {}, {:+.3g} {}, R² {:.3f} (uncentred {:.3f})".format(
+                size,
+                fits["combined"]["coefficients"][0],
+                "[{:+.3g}, {:+.3g}]".format(*fits["combined"]["intervals"][0]),
+                fits["combined"]["coefficients"][1],
+                "[{:+.3g}, {:+.3g}]".format(*fits["combined"]["intervals"][1]),
+                fits["combined"]["r2"],
+                fits["combined"]["r2_uncentred"],
             )
             for size, fits in [(s, e["lags"][lag]["interior"]) for s, e in record["sizes"].items()]
             + [("pooled", record["pooled"][lag]["interior"])]
@@ -385,7 +396,7 @@ def markdown(record: dict[str, Any], interval: float) -> str:
                 for lag_ in LAGS
             ]
             lines.append(f"| {size} | {name} | " + " | ".join(f"{v:+.3g}" for v in values) + " |")
-    lines += ["", "Residual map of the pooled density-weighted fit: `dem_segregation_residuals.png`.", ""]
+    lines += ["", "Residual maps of the pooled density_weighted and shear_gravity fits: `dem_segregation_residuals.png`.", ""]
     return "\n".join(lines)
 
 
