@@ -15,7 +15,7 @@ import json
 import numba
 import numpy as np
 import pytest
-from scipy import integrate
+from scipy import integrate, stats
 
 import popbal
 from analytic import column_field, rotating_cell_field
@@ -116,6 +116,17 @@ def test_counter_based_normals_are_standard_normal():
         assert abs(column.var() - 1.0) / np.sqrt(2.0 / n) < Z_BOUND
         assert abs(np.mean(column**4) - 3.0) / np.sqrt(96.0 / n) < Z_BOUND  # Var(ξ⁴) = 105 − 9
     assert abs(np.mean(draws[:, 0] * draws[:, 1])) * np.sqrt(n) < Z_BOUND
+
+
+def test_ziggurat_normals_have_the_normal_tail_and_distribution():
+    draws = stream_normals(11, 4000, 250).ravel()
+    # beyond the base strip edge R the ziggurat samples its tail separately; |ξ| > 2 covers the wedges
+    for edge in (2.0, 3.442619855899, 4.5):
+        p = 2.0 * stats.norm.sf(edge)
+        z = (np.sum(np.abs(draws) > edge) - draws.size * p) / np.sqrt(draws.size * p * (1 - p))
+        assert abs(z) < Z_BOUND, edge
+    # a Kolmogorov–Smirnov p-value below 1e-6 would reject normality at the Z_BOUND level
+    assert stats.kstest(draws, "norm").pvalue > 1e-6
 
 
 def test_results_do_not_depend_on_threads_chunks_or_marker_count():

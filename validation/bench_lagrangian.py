@@ -4,8 +4,9 @@ Run ``python validation/bench_lagrangian.py`` (about 3 minutes on 2 cores).
 Writes ``validation/results/bench_lagrangian.md`` and prints the same numbers.
 
 1. Marker-steps per second of RK4 + bicubic (cubic-convolution) interpolation +
-   kicks on the default 248 × 50 field, with all numba threads, for both
-   schemes; the CPU time is reported too, since the cores are shared.
+   kicks (ziggurat normals) on the default 248 × 50 field, with all numba
+   threads, for both schemes, best of three calls; the CPU time and the load
+   average before and after are reported too, since the cores are shared.
 2. Time to a 1 % L1 error of the steady density of an s = 3.4 s̄ intruder,
    measured on 62 × 10 bins against the Eulerian solution on 992 × 200 cells,
    in the resolved regime τ = 0.05 s of ``convergence.py`` (at τ = 1e-3 s no
@@ -44,18 +45,30 @@ SIZE = 3.4
 TAU = 0.05
 
 
-def throughput(field: popbal.KinematicField, scheme: str, n_markers: int = 200_000, n_steps: int = 200) -> dict:
-    """Marker-steps per wall second and per CPU second of one kernel call (after compilation)."""
+def throughput(
+    field: popbal.KinematicField, scheme: str, n_markers: int = 200_000, n_steps: int = 200, repeats: int = 3
+) -> dict:
+    """Marker-steps per wall second and per CPU second of a kernel call (after compilation), best of ``repeats``.
+
+    The best of a few calls is the rate least disturbed by other work on shared cores.
+    """
     dt = 0.01 if scheme == "consistent" else 2e-3
     tables = MarkerTables.intruder(field, SIZE, popbal.SegregationParameters(tau=1e-3 if scheme == "consistent" else dt / 2))
-    positions = initial_positions(field, "uniform", n_markers, seed=1)
-    advance_markers(positions[:64].copy(), tables.table, tables.geometry, tables.mask, tables.masked, dt, 1, 0, 1, True)
-    wall, cpu = time.perf_counter(), time.process_time()
-    advance_markers(
-        positions, tables.table, tables.geometry, tables.mask, tables.masked, dt, n_steps, 0, 1, scheme == "consistent"
-    )
-    wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
+    start = initial_positions(field, "uniform", n_markers, seed=1)
+    advance_markers(start[:64].copy(), tables.table, tables.geometry, tables.mask, tables.masked, dt, 1, 0, 1, True)
+    best = None
+    for _ in range(repeats):
+        positions = start.copy()
+        wall, cpu = time.perf_counter(), time.process_time()
+        advance_markers(
+            positions, tables.table, tables.geometry, tables.mask, tables.masked, dt, n_steps, 0, 1,
+            scheme == "consistent",
+        )
+        wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
+        if best is None or wall < best[0]:
+            best = (wall, cpu)
     steps = n_markers * n_steps
+    wall, cpu = best
     return {"scheme": scheme, "wall": steps / wall, "cpu": steps / cpu, "utilisation": cpu / wall}
 
 
@@ -80,6 +93,7 @@ def main() -> None:
         print(f"{scheme:>10}: {rate['wall']:.3g} marker-steps/s wall, {rate['cpu']:.3g} per CPU-second, "
               f"utilisation {rate['utilisation']:.2f} of {numba.get_num_threads()} threads")
         lines.append(f"| {scheme} | {rate['wall']:.3g} | {rate['cpu']:.3g} | {rate['utilisation']:.2f} |")
+    lines += ["", f"Load average after the throughput runs: {os.getloadavg()[0]:.2f}."]
 
     reference_field = popbal.perpetual_avalanche((992, 200))
     reference_density = popbal.steady_intruder(reference_field, SIZE, tau=TAU).density

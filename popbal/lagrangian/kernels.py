@@ -38,37 +38,37 @@ def rk4_block(
     dt: float,
     table: np.ndarray,
     geometry: np.ndarray,
-    out_x: np.ndarray,
-    out_z: np.ndarray,
-    sum_x: np.ndarray,
-    sum_z: np.ndarray,
+    work: np.ndarray,
 ) -> None:  # pragma: no cover - compiled
     """One classical RK4 step of ``dX/dt = v(X)`` over ``dt`` (s; < 0 runs backwards) for a block.
 
     Reads the first ``size`` entries of ``x``, ``z`` (m) and writes the advanced
-    positions to ``out_x``, ``out_z``; ``sum_x``, ``sum_z`` are work space.
+    positions to ``work[0]``, ``work[1]``; ``work[2]``, ``work[3]`` are work space
+    (``work`` is passed whole: row views would cost reference counting every step).
     Stages outside the bed use the polynomial of the nearest boundary cell.
     """
     for q in range(size):
-        out_x[q] = x[q]
-        out_z[q] = z[q]
-        sum_x[q] = 0.0
-        sum_z[q] = 0.0
+        work[0, q] = x[q]
+        work[1, q] = z[q]
+        work[2, q] = 0.0
+        work[3, q] = 0.0
+    # local copies: the stores to ``work`` would otherwise make the compiler reload them
+    x_min, z_min, x_scale, z_scale = geometry[0], geometry[1], geometry[6], geometry[7]
     for stage in range(4):
         weight = 1.0 if stage == 0 or stage == 3 else 2.0
         reach = dt if stage == 2 else 0.5 * dt
         for q in range(size):
-            a, b, t, w = _cell_of(out_x[q], out_z[q], table, geometry)
+            a, b, t, w = locate(table, (work[0, q] - x_min) * x_scale, (work[1, q] - z_min) * z_scale)
             vx = horner(table, a, b, VELOCITY_X, t, w)
             vz = horner(table, a, b, VELOCITY_Z, t, w)
-            sum_x[q] += weight * vx
-            sum_z[q] += weight * vz
-            out_x[q] = x[q] + reach * vx
-            out_z[q] = z[q] + reach * vz
+            work[2, q] += weight * vx
+            work[3, q] += weight * vz
+            work[0, q] = x[q] + reach * vx
+            work[1, q] = z[q] + reach * vz
     sixth = dt / 6.0
     for q in range(size):
-        out_x[q] = x[q] + sixth * sum_x[q]
-        out_z[q] = z[q] + sixth * sum_z[q]
+        work[0, q] = x[q] + sixth * work[2, q]
+        work[1, q] = z[q] + sixth * work[3, q]
 
 
 @helper
@@ -159,7 +159,7 @@ def advance_markers(
             z[q] = positions[start + q, 1]
             states[q], increments[q] = marker_stream(seed, start + q, NOISE_STREAM)
         for k in range(n_steps):
-            rk4_block(x, z, size, dt, table, geometry, work[0], work[1], work[2], work[3])
+            rk4_block(x, z, size, dt, table, geometry, work)
             for q in range(size):
                 xa = work[0, q]
                 za = work[1, q]
@@ -200,7 +200,7 @@ def flow_map(
             x[q] = positions[start + q, 0]
             z[q] = positions[start + q, 1]
         for _ in range(n_steps):
-            rk4_block(x, z, size, dt, table, geometry, work[0], work[1], work[2], work[3])
+            rk4_block(x, z, size, dt, table, geometry, work)
             for q in range(size):
                 x[q], z[q] = reflect(x[q], z[q], work[0, q], work[1, q], geometry, mask, masked)
         for q in range(size):
