@@ -245,3 +245,19 @@ def test_auto_format_needs_a_header_and_one_format(tmp_path) -> None:
     write_pivlab(mixed / "zz.txt", lattice_rows())
     with pytest.raises(PIVFormatError, match=r"zz.txt: a PIVlab file, but .* is an OpenPIV file"):
         field_from_piv(mixed)
+
+
+def test_piv_package_only_re_exports() -> None:
+    # the logic lives in modules (field, report, bed, ...) so that popbal.fields.kinematic can import
+    # popbal.piv.field without running a package __init__ that imports it back
+    import ast
+    from pathlib import Path
+
+    import popbal.piv
+
+    tree = ast.parse(Path(popbal.piv.__file__).read_text(encoding="utf-8"))
+    for node in tree.body:
+        docstring = isinstance(node, ast.Expr) and isinstance(node.value, ast.Constant)
+        exports = isinstance(node, ast.Assign) and [target.id for target in node.targets] == ["__all__"]
+        assert docstring or exports or isinstance(node, (ast.Import, ast.ImportFrom)), ast.dump(node)[:80]
+    assert set(popbal.piv.__all__) <= set(dir(popbal.piv))
