@@ -70,6 +70,8 @@ UNIT = 10.0
 N_BOOT = 200
 #: Surface layer left out of the "no surface" variant: blocks within this many grains of the free surface.
 SURFACE_GRAINS = 2.0
+#: Sizes from this ratio up have a segregation signal above the noise (1.2 does not).
+RESOLVED_SIZE = 2.0
 #: The two forms fitted together (kinetic stress with ρ̄, and gravity with the shear rate).
 COMBINED = ("density_weighted", "shear_gravity")
 
@@ -396,7 +398,30 @@ def markdown(record: dict[str, Any], interval: float) -> str:
                 for lag_ in LAGS
             ]
             lines.append(f"| {size} | {name} | " + " | ".join(f"{v:+.3g}" for v in values) + " |")
-    lines += ["", "Residual maps of the pooled density_weighted and shear_gravity fits: `dem_segregation_residuals.png`.", ""]
+    resolved = [size for size in record["sizes"] if float(size) >= RESOLVED_SIZE]
+    lag_change = {
+        k: max(
+            abs(record["sizes"][size]["lags"][k]["interior"][name]["coefficient"] / record["sizes"][size]["lags"][LAGS[0]]["interior"][name]["coefficient"] - 1)
+            for size in resolved
+            for name in FORMS
+        )
+        for k in LAGS[1:]
+    }
+    surface_change = max(
+        abs(record["sizes"][size]["lags"][lag]["no_surface"][name]["coefficient"] / record["sizes"][size]["lags"][lag]["interior"][name]["coefficient"] - 1)
+        for size in resolved
+        for name in FORMS
+    )
+    lines += [
+        "",
+        f"Largest relative change of a coefficient (sizes ≥ {RESOLVED_SIZE:g}, all forms) from the lag "
+        f"{LAGS[0] * interval:.2f} s: "
+        + ", ".join(f"{change:.1%} at {k * interval:.2f} s" for k, change in lag_change.items())
+        + f". Leaving out the surface layer changes a coefficient by at most {surface_change:.1%}.",
+        "",
+        "Residual maps of the pooled density_weighted and shear_gravity fits: `dem_segregation_residuals.png`.",
+        "",
+    ]
     return "\n".join(lines)
 
 
