@@ -90,6 +90,8 @@ def test_projection_through_a_mask_that_cuts_the_flow_warns_and_names_the_cells(
     i, j = report.changed_cells[0]
     assert 27 <= i <= 32 and 2 <= j <= 9 and mask[i, j]
     assert f"({i}, {j}) at x = " in str(seen[0].message)
+    assert f"and {report.n_changed_cells - 5} more" in str(seen[0].message)
+    assert len(report.changed_cells) == min(20, report.n_changed_cells)
     # a larger threshold accepts the change, and the report still holds it
     with warnings.catch_warnings():
         warnings.simplefilter("error")

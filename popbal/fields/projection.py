@@ -15,8 +15,9 @@ from popbal.fields.grid import RectilinearGrid
 #: Default threshold of :class:`ProjectionWarning`: RMS change of the face velocities over their RMS value.
 DEFAULT_PROJECTION_THRESHOLD = 0.05
 
-#: Cells named in the warning message, largest change first.
+#: Cells named in the warning message, and kept in the report, largest change first.
 _CELLS_NAMED = 5
+MAX_CHANGED_CELLS = 20
 
 
 class ProjectionWarning(UserWarning):
@@ -43,7 +44,9 @@ class ProjectionReport:
         Relative RMS change above which a :class:`ProjectionWarning` was issued.
     changed_cells : tuple of (int, int)
         Active cells ``(i, j)`` with a face whose change exceeds ``threshold``
-        times the RMS velocity, largest change first.
+        times the RMS velocity, largest change first (at most :data:`MAX_CHANGED_CELLS`).
+    n_changed_cells : int
+        Number of such cells.
     """
 
     max_removed_divergence: float
@@ -53,6 +56,7 @@ class ProjectionReport:
     max_relative_change: float = 0.0
     threshold: float = DEFAULT_PROJECTION_THRESHOLD
     changed_cells: tuple[tuple[int, int], ...] = ()
+    n_changed_cells: int = 0
 
     def describe(self, grid: RectilinearGrid) -> str:
         """One paragraph on the velocity change and the cells it is largest in."""
@@ -60,7 +64,7 @@ class ProjectionReport:
             f"({i}, {j}) at x = {grid.x[i]:.4g} m, z = {grid.z[j]:.4g} m"
             for i, j in self.changed_cells[:_CELLS_NAMED]
         )
-        more = len(self.changed_cells) - _CELLS_NAMED
+        more = self.n_changed_cells - min(_CELLS_NAMED, len(self.changed_cells))
         return (
             f"the projection onto divergence-free velocities changed the velocity by "
             f"{100 * self.relative_velocity_change:.3g} % rms ({100 * self.max_relative_change:.3g} % at most), "
@@ -166,6 +170,7 @@ def project_divergence_free(
     scale = np.concatenate((ux0.ravel(), uz0.ravel()))
     scale_rms = float(np.sqrt(np.mean(scale**2)))
     relative = 1.0 / scale_rms if scale_rms > 0 else 0.0
+    changed = _changed_cells(grid, change_x * relative, change_z * relative, threshold)
     report = ProjectionReport(
         max_removed_divergence=float(np.max(np.abs(divergence))),
         mean_removed_divergence=grid.integrate(np.abs(divergence)) / active_area,
@@ -173,7 +178,8 @@ def project_divergence_free(
         relative_velocity_change=float(np.sqrt(np.mean(change**2)) * relative),
         max_relative_change=float(change.max(initial=0.0) * relative),
         threshold=threshold,
-        changed_cells=_changed_cells(grid, change_x * relative, change_z * relative, threshold),
+        changed_cells=changed[:MAX_CHANGED_CELLS],
+        n_changed_cells=len(changed),
     )
     if report.relative_velocity_change > threshold:
         warnings.warn(report.describe(grid), ProjectionWarning, stacklevel=3)
