@@ -60,6 +60,10 @@ def folder_mixing_two_formats(tmp: Path) -> None:
     field_from_piv(tmp / "frames")
 
 
+def unknown_header_with_auto_format(tmp: Path) -> None:
+    field_from_piv(write(tmp / "frame.txt", "TITLE = \"DaVis vectors\"\n" + PIVLAB_ROWS))
+
+
 def binary_file_with_auto_format(tmp: Path) -> None:
     (tmp / "frame.vec").write_bytes(b"\xff\xfe\x00\x81binary")
     field_from_piv(tmp / "frame.vec")
@@ -120,6 +124,7 @@ CASES: list[tuple[Callable[[Path], None], type[Exception], str]] = [
     (pivlab_file_read_as_openpiv, PIVFormatError, r"a PIVlab file, but format='openpiv' was given"),
     (headerless_file_with_auto_format, PIVFormatError, r"frame.txt:1: cannot tell the PIV format"),
     (folder_mixing_two_formats, PIVFormatError, r"a series must be in one format"),
+    (unknown_header_with_auto_format, PIVFormatError, r"its header 'TITLE = .*' is neither PIVlab's nor OpenPIV's"),
     (binary_file_with_auto_format, PIVFormatError, r"frame.vec: not a PIV file"),
     (folder_without_piv_files, FileNotFoundError, r"no PIV files \(\*.txt, \*.vec, \*.npz\)"),
     (unknown_format_name, ValueError, r"unknown PIV format 'davis'"),

@@ -39,11 +39,19 @@ def header_lines(lines: Sequence[str]) -> list[str]:
 
 
 def text_format(lines: Sequence[str]) -> str | None:
-    """``"openpiv"`` or ``"pivlab"`` as the header of a text file says, ``None`` without a header."""
+    """``"openpiv"`` or ``"pivlab"`` as the header of a text file says; ``None`` without a header it knows.
+
+    OpenPIV's header is a ``#`` comment; PIVlab's starts with ``PIVlab`` or ends
+    with column names starting with ``x``.
+    """
     header = header_lines(lines)
     if not header:
         return None
-    return "openpiv" if header[0].startswith("#") else "pivlab"
+    if header[0].startswith("#"):
+        return "openpiv"
+    if header[0].startswith("PIVlab") or header[-1].lower().startswith("x"):
+        return "pivlab"
+    return None
 
 
 def detect_format(path: Path) -> str:
@@ -64,21 +72,28 @@ def detect_format(path: Path) -> str:
         raise PIVFormatError(f"{path}: not a PIV file: neither a .npz archive nor text ({error.reason})") from None
     found = text_format(lines)
     if found is None:
+        header = header_lines(lines)
+        what = (
+            f"its header {_shorten(header[0])!r} is neither PIVlab's nor OpenPIV's"
+            if header
+            else "the file has no header line (it starts with numbers)"
+        )
         raise PIVFormatError(
-            f"{path}:1: cannot tell the PIV format: the file has no header line (it starts with numbers); "
-            "name the format, format='pivlab' or format='openpiv'"
+            f"{path}:1: cannot tell the PIV format: {what}; name the format, format='pivlab' or format='openpiv'"
         )
     return found
+
+
+def _shorten(text: str, length: int = 60) -> str:
+    return text if len(text) <= length else text[: length - 3] + "..."
 
 
 def require_text_format(path: Path, lines: Sequence[str], expected: str) -> None:
     """Raise :class:`PIVFormatError` if the header of a text file names another format than ``expected``."""
     found = text_format(lines)
     if found is not None and found != expected:
-        first = header_lines(lines)[0]
-        shown = first if len(first) <= 60 else first[:57] + "..."
         raise PIVFormatError(
-            f"{path}:1: the header {shown!r} is that of {_NAMES[found]} file, but format={expected!r} was "
+            f"{path}:1: the header {_shorten(header_lines(lines)[0])!r} is that of {_NAMES[found]} file, but format={expected!r} was "
             f"given; pass format={found!r}, or format='auto' to detect it"
         )
 
