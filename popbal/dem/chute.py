@@ -709,7 +709,9 @@ class ChuteProfiles:
         return float(self.z[rows[-1]])
 
 
-def chute_profiles(run: RunSamples, areal_density: float) -> ChuteProfiles:
+def chute_profiles(
+    run: RunSamples, areal_density: float, halves: tuple[int, ...] = (0, 1)
+) -> ChuteProfiles:
     """Depth profiles of a chute run that sampled the field (:func:`run_chute`).
 
     Parameters
@@ -717,12 +719,17 @@ def chute_profiles(run: RunSamples, areal_density: float) -> ChuteProfiles:
     run : ChuteRun or popbal.dem.StoredRun
     areal_density : float
         Mass per disk area, kg/m².
+    halves : tuple of int
+        Which halves of the frames to average: both (default), or ``(1,)`` for the
+        second half alone (after a transient).
     """
     if run.halves is None:
         raise ValueError("this chute run did not sample the velocity field (sample_field=False)")
+    if not halves or not set(halves) <= {0, 1}:
+        raise ValueError(f"halves must be a non-empty subset of (0, 1), got {halves!r}")
     merged = EnsembleAccumulator(run.halves[0].n_cells)
-    for half in run.halves:
-        merged.merge(half)
+    for k in halves:
+        merged.merge(run.halves[k])
     stats = merged.statistics()
     shape = (run.x_edges.size - 1, run.z_edges.size - 1)
     count = stats.count.reshape(shape).astype(float)
@@ -735,7 +742,8 @@ def chute_profiles(run: RunSamples, areal_density: float) -> ChuteProfiles:
         norm = np.where(ok, count, 0.0).sum(axis=0)
         return np.divide(total, norm, out=np.full(shape[1], np.nan), where=norm > 0)
 
-    phi = weight / (run.n_frames * shape[0])
+    frames = sum(run.n_frames - run.n_frames // 2 if k == 0 else run.n_frames // 2 for k in halves)
+    phi = weight / (frames * shape[0])
     return ChuteProfiles(
         z=0.5 * (run.z_edges[1:] + run.z_edges[:-1]),
         solid_fraction=phi,

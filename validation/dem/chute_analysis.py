@@ -46,6 +46,8 @@ RESULTS = HERE.parent / "results"
 LAG = 5
 #: Height of the layers the rise velocity is averaged on, m.
 LAYER = 0.012
+#: The last stretch of a run whose mean intruder height is reported, s.
+LATE = 10.0
 #: C of Trewhela, Ancey & Gray's law (as in popbal.dem.segregation.closure_fields).
 PRESSURE_CONSTANT = 0.2
 
@@ -64,6 +66,18 @@ def closure_profiles(profiles: ChuteProfiles, tilt: float, diameter: float) -> d
         "shear_gravity": rate * diameter * cos,
         "pressure_gravity": GRAVITY * rate * diameter**2 * cos / (PRESSURE_CONSTANT * GRAVITY * diameter + pressure),
     }
+
+
+def periodic_meeting_fraction(positions: np.ndarray, ratios: np.ndarray, diameter: float, width: float) -> float:
+    """Fraction of frames in which two intruders are within one bulk diameter of touching (x periodic)."""
+    met = np.zeros(positions.shape[0], bool)
+    for a in range(positions.shape[1]):
+        for b in range(a + 1, positions.shape[1]):
+            dx = np.abs(positions[:, a, 0] - positions[:, b, 0]) % width
+            dx = np.minimum(dx, width - dx)
+            reach = (0.5 * (ratios[a] + ratios[b]) + 1.0) * diameter
+            met |= np.hypot(dx, positions[:, a, 1] - positions[:, b, 1]) < reach
+    return float(met.mean())
 
 
 def predicted_track(z: np.ndarray, velocity: np.ndarray, start: float, duration: float, step: float = 0.02) -> tuple[np.ndarray, np.ndarray]:
@@ -85,15 +99,20 @@ def analyse() -> None:
     cell_fit = json.loads((RESULTS / "dem_segregation.json").read_text())["pooled"]["5"]["interior"]
     runs: list[dict[str, Any]] = []
     rises: list[dict[str, Any]] = []
-    samples: dict[str, list[np.ndarray]] = {"target": [], "features": []}
+    samples: dict[str, dict[str, list[np.ndarray]]] = {
+        phase: {"target": [], "features": []} for phase in ("all", "rise")
+    }
     profile_sets = []
+    meetings: list[dict[str, Any]] = []
     for path in paths:
         run = load_run(path)
         chute = run.provenance["chute"]
         d, tilt = float(chute["diameter"]), float(chute["tilt"])
-        profiles = chute_profiles(run, float(chute["areal_density"]))
+        # the second half only: the release of the tethered intruders speeds the flow up for a few seconds
+        profiles = chute_profiles(run, float(chute["areal_density"]), halves=(1,))
         surface = profiles.surface()
         velocity_1s = np.asarray(run.provenance["bulk_velocity_1s"])
+        late = velocity_1s[velocity_1s.size // 2 :]
         record = {
             "name": path.stem,
             "tilt": tilt,
@@ -105,6 +124,7 @@ def analyse() -> None:
             "spin_up": run.provenance["spin_up"],
             "wall_time": run.provenance["wall_time"],
             "steadiness": steadiness(np.arange(1, velocity_1s.size + 1, dtype=float), velocity_1s),
+            "second_half_velocity": [float(late.mean()), float(late.std())],
             "surface": surface,
             "command": run.provenance.get("command", ""),
             "spin_up_velocity_1s": run.provenance.get("spin_up_velocity_1s", []),
@@ -123,32 +143,56 @@ def analyse() -> None:
                 _, heights = predicted_track(profiles.z, beta * size_factor(name, ratio) * closures[name], rise["start"], float(run.times[-1]))
                 predicted = rise_velocity(run.times[: heights.size], heights)
                 predictions[name] = {"final_height": float(heights[-1]), "rise_velocity": predicted["velocity"]}
-            rises.append({"run": path.stem, "size_ratio": float(ratio), **rise, "final_height": float(z_track[-1, k]), "predicted_with_cell_coefficient": predictions})
-            # rise velocities on layers, below the surface layer
+            last = run.times >= run.times[-1] - LATE
+            rises.append(
+                {
+                    "run": path.stem,
+                    "size_ratio": float(ratio),
+                    **rise,
+                    "final_height": float(z_track[-1, k]),
+                    "max_height": float(z_track[:, k].max()),
+                    "late_mean_height": float(z_track[last, k].mean()),
+                    "predicted_with_cell_coefficient": predictions,
+                }
+            )
+            # rise velocities on layers, below the surface layer: over the whole run, and while rising
             centre = z_track[LAG:-LAG, k]
             dzdt = (z_track[2 * LAG :, k] - z_track[: -2 * LAG, k]) / (2 * LAG * (run.times[1] - run.times[0]))
-            keep = centre <= surface - 2 * d - 0.5 * ratio * d
-            layer = np.floor(centre[keep] / LAYER).astype(int)
-            for index in np.unique(layer):
-                rows = layer == index
-                if rows.sum() < 10:
-                    continue
-                z_mid = float(centre[keep][rows].mean())
-                samples["target"].append(np.array([0.0, dzdt[keep][rows].mean(), rows.sum()]))
-                samples["features"].append(np.array([size_factor(name, ratio) * np.interp(z_mid, profiles.z, closures[name]) for name in FORMS]))
-    target = np.array(samples["target"])
-    features = np.array(samples["features"])
-    chute_fits = {}
-    for k, name in enumerate(FORMS):
-        feature = np.column_stack([np.zeros(len(features)), features[:, k]])
-        fit = fit_through_origin(target[:, :2], [feature], target[:, 2])
-        chute_fits[name] = {"coefficient": float(fit.coefficients[0]), "r2_uncentred": fit.r2_uncentred, "r2": fit.r2, "n_layers": fit.n_blocks, "cell_coefficient": cell_fit[name]["coefficient"]}
+            below = centre <= surface - 2 * d - 0.5 * ratio * d
+            rising = run.times[LAG:-LAG] <= rise["t_high"] if np.isfinite(rise["t_high"]) else np.zeros(centre.size, bool)
+            for phase, keep in (("all", below), ("rise", below & rising)):
+                layer = np.floor(centre[keep] / LAYER).astype(int)
+                for index in np.unique(layer):
+                    rows = layer == index
+                    if rows.sum() < 10:
+                        continue
+                    z_mid = float(centre[keep][rows].mean())
+                    samples[phase]["target"].append(np.array([0.0, dzdt[keep][rows].mean(), rows.sum()]))
+                    samples[phase]["features"].append(
+                        np.array([size_factor(name, ratio) * np.interp(z_mid, profiles.z, closures[name]) for name in FORMS])
+                    )
+        meetings.append({"run": path.stem, "fraction": periodic_meeting_fraction(run.intruder_positions, run.intruder_ratios, d, float(chute["width"]))})
+    chute_fits: dict[str, dict[str, Any]] = {}
+    for phase, parts in samples.items():
+        target = np.array(parts["target"])
+        features = np.array(parts["features"])
+        chute_fits[phase] = {}
+        for k, name in enumerate(FORMS):
+            feature = np.column_stack([np.zeros(len(features)), features[:, k]])
+            fit = fit_through_origin(target[:, :2], [feature], target[:, 2])
+            chute_fits[phase][name] = {
+                "coefficient": float(fit.coefficients[0]),
+                "r2_uncentred": fit.r2_uncentred,
+                "r2": fit.r2,
+                "n_layers": fit.n_blocks,
+                "cell_coefficient": cell_fit[name]["coefficient"],
+            }
     if not profile_sets:
         raise RuntimeError("every chute run is jammed: nothing to analyse")
     _, _, tilt0, d0 = profile_sets[0]
     store_profiles(profile_sets, tilt0, d0)
     figure(profile_sets)
-    result = {"runs": runs, "rises": rises, "chute_fits": chute_fits}
+    result = {"runs": runs, "rises": rises, "chute_fits": chute_fits, "meetings": meetings}
     write_text_atomic(RESULTS / "chute.json", json.dumps(result, indent=2, default=float) + "\n")
     write_text_atomic(RESULTS / "chute.md", markdown(result, profile_sets))
     print(f"wrote {RESULTS / 'chute.md'}")
@@ -206,8 +250,8 @@ def markdown(result: dict[str, Any], profile_sets: list[tuple[str, ChuteProfiles
         "",
         "## Runs",
         "",
-        "| run | tilt (°) | disks | μ, μ_r, polydispersity | spin-up + sampled (s) | wall (s) | ū spin-up, every 5 s (m/s) | ū 1st / last quarter (m/s) | growth (1/s) | state | surface (mm) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "| run | tilt (°) | disks | μ, μ_r, polydispersity | spin-up + sampled (s) | wall (s) | ū spin-up, every 5 s (m/s) | ū 1st / last quarter (m/s) | ū 2nd half, mean ± sd of 1 s means | growth, 2nd half (1/s) | state | surface (mm) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in result["runs"]:
         s = r["steadiness"]
@@ -216,9 +260,17 @@ def markdown(result: dict[str, Any], profile_sets: list[tuple[str, ChuteProfiles
             f"{r['spin_up']:.0f} + {r['duration']:.0f} | {r['wall_time']:.0f} | "
             f"{', '.join(f'{v:.2f}' for v in r['spin_up_velocity_1s'][4::5]) or 'not recorded'} | "
             f"{s['first_quarter']:.3f} / {s['last_quarter']:.3f} | "
+            f"{r['second_half_velocity'][0]:.3f} ± {r['second_half_velocity'][1]:.3f} | "
             f"{s['relative_growth']:+.4f} | {s['state']} | {r['surface'] * 1e3:.0f} |"
         )
-    lines += ["", "## Profiles (every 4th layer; full arrays in `grids/dem_chute_profiles.npz`)", ""]
+    lines += [
+        "",
+        "Profiles: the second half of the sampled frames (the flow is steady there; the release of the tethered "
+        "intruders at t = 0 speeds it up for the first seconds).",
+        "",
+        "## Profiles (every 4th layer; full arrays in `grids/dem_chute_profiles.npz`)",
+        "",
+    ]
     for name, profiles, _, _ in profile_sets:
         lines += [f"**{name}**", "", "| z (mm) | φ | ū_x (m/s) | K_xx | K_zz | φK_zz (1e-3 m²/s²) |", "|---|---|---|---|---|---|"]
         for i in range(0, profiles.z.size, 4):
@@ -234,8 +286,8 @@ def markdown(result: dict[str, Any], profile_sets: list[tuple[str, ChuteProfiles
         "(the mean height over the last fifth of the run). Predicted: dz/dt = β F(z) integrated from the release "
         "height with the cell's pooled β of each form (no chute data used): final height (mm) / rise velocity (mm/s).",
         "",
-        "| run | s/s̄ | start (mm) | plateau (mm) | rise (mm/s) | t 25 %, 75 % (s) | " + " | ".join(FORMS) + " |",
-        "|---|---|---|---|---|---|" + "---|" * len(FORMS),
+        "| run | s/s̄ | start (mm) | plateau (mm) | highest (mm) | mean, last 10 s (mm) | rise (mm/s) | t 25 %, 75 % (s) | " + " | ".join(FORMS) + " |",
+        "|---|---|---|---|---|---|---|---|" + "---|" * len(FORMS),
     ]
     for r in result["rises"]:
         preds = " | ".join(
@@ -243,16 +295,29 @@ def markdown(result: dict[str, Any], profile_sets: list[tuple[str, ChuteProfiles
             for name in FORMS
         )
         lines.append(
-            f"| {r['run']} | {r['size_ratio']:g} | {r['start'] * 1e3:.0f} | {r['plateau'] * 1e3:.0f} | {r['velocity'] * 1e3:.1f} | "
+            f"| {r['run']} | {r['size_ratio']:g} | {r['start'] * 1e3:.0f} | {r['plateau'] * 1e3:.0f} | {r['max_height'] * 1e3:.0f} | "
+            f"{r['late_mean_height'] * 1e3:.0f} | {r['velocity'] * 1e3:.1f} | "
             f"{r['t_low']:.1f}, {r['t_high']:.1f} | {preds} |"
         )
     lines += [
         "",
-        "## One coefficient per form fitted to the chute's rise (all sizes, layers below the surface layer)",
+        "Intruders within one grain of touching each other (x periodic): "
+        + ", ".join(f"{m['run']}: {m['fraction']:.1%} of the frames" for m in result["meetings"])
+        + ".",
         "",
-        "| form | β (chute) | β (cell, pooled) | R² uncentred | R² centred | layers |",
-        "|---|---|---|---|---|---|",
+        "## One coefficient per form fitted to the chute's vertical velocities",
+        "",
+        "dz/dt of each intruder (centred differences at 0.1 s) averaged on 12 mm layers below the surface layer, "
+        "all sizes together; `all`: the whole run, `rise`: only until the intruder passed 75 % of its way up. "
+        "One run, one intruder per size: no interval.",
+        "",
+        "| frames | form | β (chute) | β (cell, pooled) | R² uncentred | R² centred | layers |",
+        "|---|---|---|---|---|---|---|",
     ]
-    for name, fit in result["chute_fits"].items():
-        lines.append(f"| {name} | {fit['coefficient']:+.3g} | {fit['cell_coefficient']:+.3g} | {fit['r2_uncentred']:.3f} | {fit['r2']:.3f} | {fit['n_layers']} |")
+    for phase, fits in result["chute_fits"].items():
+        for name, fit in fits.items():
+            lines.append(
+                f"| {phase} | {name} | {fit['coefficient']:+.3g} | {fit['cell_coefficient']:+.3g} | "
+                f"{fit['r2_uncentred']:.3f} | {fit['r2']:.3f} | {fit['n_layers']} |"
+            )
     return "\n".join(lines) + "\n"
