@@ -340,6 +340,15 @@ def markdown(record: dict[str, Any], interval: float) -> str:
             f"| {size} | {entry['intruder_seconds']:.0f} | {tv[0]:.3f}, {tv[1]:.3f} | {d[0]:.2e}, {d[1]:.2e} | "
             f"{run[0][0]:.2e}, {run[1][0]:.2e}, {run[2][0]:.2e} | {entry['path_mean_kinetic_pressure']:.2e} | {entry['tau']:.3f} |"
         )
+    ratios = np.array([float(size) for size in record["sizes"]])
+    d_iso = np.array([np.mean(entry["diffusivity"]) for entry in record["sizes"].values()])
+    exponent = float(np.polyfit(np.log(1 / ratios), np.log(d_iso), 1)[0])
+    anisotropy = [entry["diffusivity"][0] / entry["diffusivity"][1] for entry in record["sizes"].values()]
+    lines += [
+        "",
+        f"A power law D ∝ f^a through the four sizes has a = {exponent:.2f} (`D = f τ p_k` with one τ needs a = 1); "
+        "D_xx / D_zz = " + ", ".join(f"{value:.1f}" for value in anisotropy) + ".",
+    ]
     for variant, title in (("interior", "interior blocks"), ("no_surface", f"interior blocks below the surface layer ({SURFACE_GRAINS:g} grains)")):
         lines += [
             "",
