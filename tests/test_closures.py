@@ -27,8 +27,8 @@ def test_harmonic_scaling_and_velocity_sign() -> None:
 
 def test_pluggable_scaling_changes_the_result() -> None:
     field = perpetual_avalanche((31, 6))
-    paper = steady_intruder(field, 3.4).density
-    flat = steady_intruder(field, 3.4, scaling=PowerLawScaling(0.0)).density  # f = 1: no segregation
+    paper = steady_intruder(field, 3.4, resolution="field", estimate_error=False).density
+    flat = steady_intruder(field, 3.4, scaling=PowerLawScaling(0.0), resolution="field", estimate_error=False).density
     uniform = 1.0 / field.grid.integrate(np.ones(field.shape))
     assert np.abs(flat / uniform - 1).max() < 1e-12
     assert np.abs(paper / uniform - 1).max() > 1.0
@@ -48,10 +48,15 @@ def test_bad_parameters_are_named(kwargs, message) -> None:
         SegregationParameters(**kwargs)
 
 
-@pytest.mark.parametrize("ratio", [0.0, -2.0, np.inf, "big"])
+@pytest.mark.parametrize("ratio", [0.0, -2.0, np.inf])
 def test_bad_size_ratio_is_named(ratio) -> None:
     with pytest.raises(ValueError, match="size_ratio must be"):
         steady_intruder(perpetual_avalanche((8, 4)), ratio)
+
+
+def test_size_ratio_given_as_text_is_a_type_error() -> None:
+    with pytest.raises(TypeError, match="size_ratio must be a number"):
+        steady_intruder(perpetual_avalanche((8, 4)), "big")
 
 
 def test_steady_intruder_rejects_non_fields() -> None:

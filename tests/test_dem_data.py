@@ -70,7 +70,7 @@ def test_dem_histograms_fit_the_field_and_their_runs(field):
 
 
 def test_popbal_solves_on_the_dem_field(field):
-    density = steady_intruder(field, [1.2, 4.9], c=50.0, tau=0.05).density
+    density = steady_intruder(field, [1.2, 4.9], c=50.0, tau=0.05, resolution="field", scheme="exponential_fitting").density
     assert np.all(density >= 0)
     np.testing.assert_allclose(
         [field.grid.integrate(density[..., k]) for k in (0, 1)], 1.0, rtol=1e-10

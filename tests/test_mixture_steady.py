@@ -29,7 +29,7 @@ def test_a_class_of_tiny_inventory_is_the_intruder(small_field: KinematicField, 
     state = steady_mixture(small_field, [1.0, ratio], [1.0 - 1e-6, 1e-6])
     grid = small_field.grid
     density = state.select(1) / grid.integrate(state.select(1))
-    distance = l1_distance(grid, density, steady_intruder(small_field, ratio).density)
+    distance = l1_distance(grid, density, steady_intruder(small_field, ratio, resolution="field", scheme="exponential_fitting").density)
     print(f"\nintruder limit, s/s̄ = {ratio}: relative L1 distance {distance:.2e}")
     assert distance < 1e-3  # the tolerance; the distance is O(inventory) = O(1e-6)
 

@@ -25,8 +25,14 @@ def test_density_is_normalised_non_negative_and_size_resolved() -> None:
     assert result.density.shape == (62, 12, 2)
     np.testing.assert_allclose(result.total_probability(), 1.0, rtol=0, atol=1e-13)
     assert result.density.min() >= 0.0
-    assert np.all(result.residual < 1e-14)
     assert result.x.shape == (62,) and result.z.shape == (12,)
+    for k, grid in enumerate(result.grids):
+        native = result.native_densities[k]
+        assert native.min() >= 0.0 and grid.integrate(native) == pytest.approx(1.0, abs=1e-13)
+        assert grid.shape[0] * grid.shape[1] > field.grid.mask.size  # solved on its own, finer grid
+        # the field-grid density is the conservative remap of the native one
+        np.testing.assert_allclose(result.on_grid(field.grid.x_edges, field.grid.z_edges)[..., k], result.density[..., k], rtol=1e-12, atol=1e-9)
+    assert all(e.relative_width <= 0.02 for e in result.error_estimate)
 
 
 def exact_rotating_density(field: KinematicField, closure: str) -> np.ndarray:
@@ -56,7 +62,7 @@ def test_exact_2d_steady_state_converges(closure: str) -> None:
 def test_large_intruders_collect_at_the_attracting_point() -> None:
     """MODEL.md §7: s/s̄ ≳ 3 collects near x ≈ 0.38 m, z ≈ 0.043 m on the default field."""
     field = default_field()
-    x, z = peak_location(field.grid, steady_intruder(field, 4.9).density)
+    x, z = peak_location(field.grid, steady_intruder(field, 4.9, resolution="field", scheme="exponential_fitting").density)
     assert x == pytest.approx(0.38, abs=0.01) and z == pytest.approx(0.043, abs=0.005)
 
 
@@ -87,11 +93,21 @@ def test_disconnected_mask_is_rejected() -> None:
 @pytest.mark.parametrize("c, ratio", [(10.0, 4.9), (2.4, 3.4)])
 def test_strongly_localised_densities_have_no_round_off_negatives(c: float, ratio: float) -> None:
     """Pinning a cell of tiny probability leaves −1e-16-level negatives; the solver re-pins at the peak."""
-    density = steady_intruder(default_field(), ratio, c=c).density
+    density = steady_intruder(default_field(), ratio, c=c, resolution="field", scheme="exponential_fitting").density
     assert density.min() >= 0.0
 
 
-def test_attractor_location_is_grid_independent() -> None:
-    """The peak of large intruders moves < 1 cm from 124 × 25 to 496 × 100 (its width does not converge at τ = 1 ms)."""
-    peaks = [peak_location(f.grid, steady_intruder(f, 4.9).density) for f in map(perpetual_avalanche, [(124, 25), (496, 100)])]
-    assert np.hypot(peaks[0][0] - peaks[1][0], peaks[0][1] - peaks[1][1]) < 0.01
+def test_default_density_is_converged_at_the_papers_parameters() -> None:
+    """c = 22 1/s, τ = 1 ms: the default call gives the same widths (within 3 %) and centroid
+    (within 1 mm) from 124 × 25 and 248 × 50 data, and its error estimate says ≤ 2 %; the old
+    uniform-grid answer is several times too wide."""
+    moments = []
+    for shape in [(124, 25), (248, 50)]:
+        result = steady_intruder(perpetual_avalanche(shape), 4.9)
+        assert result.error_estimate.relative_width <= 0.02
+        moments.append(result.moments().as_array())
+    coarse, fine = moments
+    assert np.all(np.abs(coarse[:2] - fine[:2]) < 1e-3)
+    assert np.all(np.abs(coarse[2:] / fine[2:] - 1.0) < 0.03)
+    old = steady_intruder(perpetual_avalanche((248, 50)), 4.9, resolution="field", scheme="exponential_fitting", estimate_error=False)
+    assert old.moments().std_x > 2.5 * fine[2]

@@ -1,8 +1,9 @@
-"""Kinematics of a field reconstructed on a finer grid that subdivides its cells.
+"""Kinematics of a field reconstructed on another grid of the same domain.
 
 The solution grid of a steady state is decoupled from the grid of the
-kinematic data: each data cell is split into ``r_x × r_z`` equal sub-cells
-(integer factors per column and per row), sub-cells inherit the mask, and
+kinematic data. Typically each data cell is split into ``r_x × r_z`` equal
+sub-cells (:func:`subdivide_edges`); a field without a mask can also be put on
+coarser or unrelated edges. New cells inherit the mask of the data cell they lie in, and
 
 - the velocity comes from the field's discrete stream function at the data
   corners, interpolated by a bicubic spline to the new corners, so that the new
@@ -46,55 +47,52 @@ def subdivide_edges(edges: np.ndarray, factors: np.ndarray) -> tuple[np.ndarray,
     return new_edges, parent
 
 
-def subdivided_grid(
-    grid: RectilinearGrid, x_factors: ArrayLike, z_factors: ArrayLike
-) -> tuple[RectilinearGrid, np.ndarray, np.ndarray]:
-    """Grid whose cell (i, j) of ``grid`` is split into ``x_factors[i] × z_factors[j]`` sub-cells.
-
-    Returns
-    -------
-    grid : RectilinearGrid
-        The finer grid; sub-cells inherit the parent's mask.
-    parent_x, parent_z : ndarray of int
-        Data cell index of each new column and row.
-    """
-    nx, nz = grid.shape
-    rx = subdivision_factors(x_factors, nx, "x_factors")
-    rz = subdivision_factors(z_factors, nz, "z_factors")
-    x_edges, parent_x = subdivide_edges(grid.x_edges, rx)
-    z_edges, parent_z = subdivide_edges(grid.z_edges, rz)
-    mask = grid.mask[np.ix_(parent_x, parent_z)]
-    return RectilinearGrid(x_edges, z_edges, mask), parent_x, parent_z
+def _parents(edges: np.ndarray, centres: np.ndarray) -> np.ndarray:
+    """Index of the data cell that contains each centre."""
+    return np.clip(np.searchsorted(edges, centres) - 1, 0, edges.size - 2)
 
 
 def _spline(x: np.ndarray, z: np.ndarray, values: np.ndarray, bbox: list[float]) -> RectBivariateSpline:
     return RectBivariateSpline(x, z, values, kx=min(3, x.size - 1), ky=min(3, z.size - 1), s=0, bbox=bbox)
 
 
-def _stream_function_on(field: KinematicField, grid: RectilinearGrid, rx: np.ndarray, rz: np.ndarray) -> np.ndarray:
+def _require_target(old: RectilinearGrid, x_edges: np.ndarray, z_edges: np.ndarray) -> None:
+    for name, new, data in (("x_edges", x_edges, old.x_edges), ("z_edges", z_edges, old.z_edges)):
+        if not (np.isclose(new[0], data[0], rtol=0, atol=1e-12) and np.isclose(new[-1], data[-1], rtol=0, atol=1e-12)):
+            raise ValueError(f"{name} must span the field's domain [{data[0]}, {data[-1]}] m, got [{new[0]}, {new[-1]}]")
+        if not old.mask.all() and not np.all(np.isin(data, new)):
+            raise ValueError(
+                f"the field has a mask, so {name} must contain every edge of the field's grid (subdivide its cells)"
+            )
+
+
+def _stream_function_on(field: KinematicField, x_edges: np.ndarray, z_edges: np.ndarray) -> np.ndarray:
     old = field.grid
     psi = field.stream_function()
     bbox = [old.x_edges[0], old.x_edges[-1], old.z_edges[0], old.z_edges[-1]]
-    psi_new = _spline(old.x_edges, old.z_edges, psi, bbox)(grid.x_edges, grid.z_edges)
-    # corners of the old grid keep their values exactly
-    x_at = np.concatenate(([0], np.cumsum(rx)))
-    z_at = np.concatenate(([0], np.cumsum(rz)))
-    psi_new[np.ix_(x_at, z_at)] = psi
-    # linear along closed data faces, so that walls stay streamlines
+    psi_new = _spline(old.x_edges, old.z_edges, psi, bbox)(x_edges, z_edges)
+    # along closed data faces (walls, mask edges) ψ is linear between the data corners: walls stay streamlines
     closed_x = ~old.open_x_faces  # (nx + 1, nz): segment x = x_i, z in [z_j, z_j+1]
-    for i, j in zip(*np.nonzero(closed_x)):
-        t = np.linspace(0.0, 1.0, rz[j] + 1)
-        psi_new[x_at[i], z_at[j] : z_at[j + 1] + 1] = (1 - t) * psi[i, j] + t * psi[i, j + 1]
+    for i in np.flatnonzero(closed_x.any(axis=1)):
+        column = int(np.searchsorted(x_edges, old.x_edges[i]))
+        if column < x_edges.size and np.isclose(x_edges[column], old.x_edges[i], rtol=0, atol=1e-12):
+            rows = _parents(old.z_edges, z_edges)
+            linear = np.interp(z_edges, old.z_edges, psi[i])
+            closed = closed_x[i][rows] | np.isin(z_edges, old.z_edges)
+            psi_new[column, closed] = linear[closed]
     closed_z = ~old.open_z_faces  # (nx, nz + 1): segment z = z_j, x in [x_i, x_i+1]
-    for i, j in zip(*np.nonzero(closed_z)):
-        t = np.linspace(0.0, 1.0, rx[i] + 1)
-        psi_new[x_at[i] : x_at[i + 1] + 1, z_at[j]] = (1 - t) * psi[i, j] + t * psi[i + 1, j]
+    for j in np.flatnonzero(closed_z.any(axis=0)):
+        row = int(np.searchsorted(z_edges, old.z_edges[j]))
+        if row < z_edges.size and np.isclose(z_edges[row], old.z_edges[j], rtol=0, atol=1e-12):
+            columns = _parents(old.x_edges, x_edges)
+            linear = np.interp(x_edges, old.x_edges, psi[:, j])
+            closed = closed_z[:, j][columns] | np.isin(x_edges, old.x_edges)
+            psi_new[closed, row] = linear[closed]
     return psi_new
 
 
-def _stress_on(
-    values: np.ndarray, old: RectilinearGrid, grid: RectilinearGrid, parent_x: np.ndarray, parent_z: np.ndarray
-) -> np.ndarray:
+def _stress_on(values: np.ndarray, old: RectilinearGrid, grid: RectilinearGrid) -> np.ndarray:
+    parent_x, parent_z = _parents(old.x_edges, grid.x), _parents(old.z_edges, grid.z)
     filled = values
     if not old.mask.all():
         _, (ii, jj) = ndimage.distance_transform_edt(~old.mask, return_indices=True)
@@ -115,49 +113,50 @@ def _stress_on(
     return np.clip(smooth, low, high)
 
 
-def reconstructed_field(field: KinematicField, x_factors: ArrayLike, z_factors: ArrayLike) -> KinematicField:
-    """The kinematics of ``field`` on its grid subdivided by the given factors.
+def reconstructed_field(field: KinematicField, x_edges: ArrayLike, z_edges: ArrayLike) -> KinematicField:
+    """The kinematics of ``field`` on another rectilinear grid of the same domain.
 
     Parameters
     ----------
     field : KinematicField
         The data (any rectilinear grid and mask).
-    x_factors : array_like of int, shape (nx,)
-        Sub-cells per data column (≥ 1).
-    z_factors : array_like of int, shape (nz,)
-        Sub-cells per data row (≥ 1).
+    x_edges, z_edges : array_like
+        Cell edges of the new grid, m, spanning the field's domain. If the field has a
+        mask, they must contain every edge of its grid (the new grid subdivides it), and
+        new cells inherit the mask of the data cell they lie in.
 
     Returns
     -------
     KinematicField
         Divergence-free to round-off, zero flux through walls and mask edges, K
-        positive semi-definite; all factors 1 returns ``field`` itself.
+        positive semi-definite; the field itself if the grid is unchanged.
 
     Examples
     --------
     >>> import numpy as np, popbal
     >>> coarse = popbal.perpetual_avalanche((31, 10))
-    >>> fine = reconstructed_field(coarse, np.full(31, 2), np.full(10, 3))
+    >>> x, z = subdivide_edges(coarse.grid.x_edges, np.full(31, 2))[0], subdivide_edges(coarse.grid.z_edges, np.full(10, 3))[0]
+    >>> fine = reconstructed_field(coarse, x, z)
     >>> fine.shape
     (62, 30)
     >>> bool(np.abs(fine.velocity_divergence()).max() < 1e-10)
     True
     """
     old = field.grid
-    grid, parent_x, parent_z = subdivided_grid(old, x_factors, z_factors)
-    if grid.shape == old.shape:
+    x_edges = RectilinearGrid(x_edges, old.z_edges[:2]).x_edges
+    z_edges = RectilinearGrid(old.x_edges[:2], z_edges).z_edges
+    _require_target(old, x_edges, z_edges)
+    if x_edges.shape == old.x_edges.shape and z_edges.shape == old.z_edges.shape and np.allclose(x_edges, old.x_edges) and np.allclose(z_edges, old.z_edges):
         return field
-    rx = np.bincount(parent_x, minlength=old.shape[0])
-    rz = np.bincount(parent_z, minlength=old.shape[1])
-    psi = _stream_function_on(field, grid, rx, rz)
-    ux_face = np.diff(psi, axis=1) / grid.dz[None, :]
-    uz_face = -np.diff(psi, axis=0) / grid.dx[:, None]
-    ux_face = np.where(grid.open_x_faces, ux_face, 0.0)
-    uz_face = np.where(grid.open_z_faces, uz_face, 0.0)
-    stress = [_stress_on(k, old, grid, parent_x, parent_z) for k in (field.Kxx, field.Kzz, field.Kxz)]
-    kxx, kzz, kxz = stress
+    centres_x, centres_z = 0.5 * (x_edges[1:] + x_edges[:-1]), 0.5 * (z_edges[1:] + z_edges[:-1])
+    mask = old.mask[np.ix_(_parents(old.x_edges, centres_x), _parents(old.z_edges, centres_z))]
+    grid = RectilinearGrid(x_edges, z_edges, mask)
+    psi = _stream_function_on(field, x_edges, z_edges)
+    ux_face = np.where(grid.open_x_faces, np.diff(psi, axis=1) / grid.dz[None, :], 0.0)
+    uz_face = np.where(grid.open_z_faces, -np.diff(psi, axis=0) / grid.dx[:, None], 0.0)
+    kxx, kzz, kxz = (_stress_on(k, old, grid) for k in (field.Kxx, field.Kzz, field.Kxz))
     bound = np.sqrt(kxx * kzz)
     kxz = np.clip(kxz, -bound, bound)
     metadata = dict(field.metadata)
-    metadata["reconstructed_from"] = {"shape": list(old.shape), "x_factors": rx.tolist(), "z_factors": rz.tolist()}
+    metadata["reconstructed_from"] = {"shape": list(old.shape), "new_shape": list(grid.shape)}
     return KinematicField(grid, ux_face, uz_face, kxx, kxz, kzz, metadata=metadata)

@@ -10,8 +10,9 @@ For each intruder size:
    grows linearly away from it (``GRADING`` per unit distance), never coarser
    than the data. The kinematics are rebuilt on the sub-grid
    (:func:`popbal.fields.reconstruction.reconstructed_field`).
-3. **Two resolutions.** The designed grid and the grid twice as fine in both
-   directions are solved; the finer is the answer, and the difference of the two
+3. **Two resolutions.** The designed grid (``2 × POINTS_PER_WIDTH`` cells per
+   width) and the grid twice as coarse in both directions (every other edge) are
+   solved; the finer is the answer, and the difference of the two
    gives the Richardson error estimate (order 2 for the corrected scheme, 1 for
    exponential fitting alone). While the estimate exceeds the requested
    accuracy, both are refined by 2 again; when the next grid would not fit in
@@ -25,11 +26,12 @@ from dataclasses import dataclass, field as dataclass_field
 from typing import Any
 
 import numpy as np
+from scipy.interpolate import RegularGridInterpolator
 
 from popbal.closures import SegregationParameters
 from popbal.fields.grid import RectilinearGrid
 from popbal.fields.kinematic import KinematicField
-from popbal.fields.reconstruction import reconstructed_field
+from popbal.fields.reconstruction import reconstructed_field, subdivide_edges
 from popbal.fields.remap import remap_density
 from popbal.operator.schemes import CentralDifferencing
 from popbal.operator.transport import IntruderTransport
@@ -38,13 +40,15 @@ from popbal.solvers.backends import available_memory, direct_memory_estimate, ma
 from popbal.solvers.corrected import MAX_PICARD_STEPS, corrected_stationary_distribution
 from popbal.solvers.stationary import relative_residual, stationary_distribution
 
-#: Grid points per standard deviation of the density on the designed (coarser) grid;
+#: Grid points per standard deviation of the density on the coarser grid of the pair;
 #: the returned solution has twice as many.
-POINTS_PER_WIDTH = 2.5
+POINTS_PER_WIDTH = 4.0
 #: Growth of the designed spacing per unit distance from the probable region (dimensionless).
 GRADING = 0.15
 #: Columns or rows holding less than this fraction of the largest one are "far".
 FAR_FRACTION = 1e-4
+#: A redesigned pair replaces plain refinement by 2 when it has more than this many times the cells.
+REDESIGN_GROWTH = 1.5
 #: Picard steps of the pilot solve, which only has to locate the probability.
 PILOT_PICARD_STEPS = 8
 #: Largest number of sub-cells per data cell along one axis.
@@ -214,12 +218,24 @@ def _require_memory(n_cells: int, accuracy: float) -> None:
         )
 
 
+def every_other_edge(edges: np.ndarray) -> np.ndarray:
+    """Edges of the grid twice as coarse: every other edge, always keeping the last one."""
+    coarse = edges[::2]
+    return coarse if coarse[-1] == edges[-1] else np.append(coarse, edges[-1])
+
+
+def _refined_edges(grid: RectilinearGrid, rx: np.ndarray, rz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    if not grid.mask.all():  # the coarse grid of the pair must still contain every data edge
+        rx, rz = rx + rx % 2, rz + rz % 2
+    return subdivide_edges(grid.x_edges, rx)[0], subdivide_edges(grid.z_edges, rz)[0]
+
+
 def adaptive_steady(
     field: KinematicField,
     size_ratio: float,
     params: SegregationParameters,
     *,
-    accuracy: float = 0.01,
+    accuracy: float = 0.02,
     scheme: str = "corrected",
     solver: str = "superlu",
 ) -> AdaptiveSolution:
@@ -246,26 +262,61 @@ def adaptive_steady(
     order = SCHEME_ORDERS[scheme]
     pilot = solve_on_grid(field, size_ratio, params, scheme, solver=solver, max_iterations=PILOT_PICARD_STEPS)
     levels = [dict(pilot.info, level="pilot")]
-    rx, rz = design_factors(field.grid, pilot.density)
-    if np.all(rx == 1) and np.all(rz == 1):
-        coarse = pilot
-    else:
-        _require_memory(int(rx.sum() * rz.sum()), accuracy)
-        coarse_field = reconstructed_field(field, rx, rz)
-        coarse = solve_on_grid(coarse_field, size_ratio, params, scheme, _prolong(pilot, coarse_field.grid), solver)
-        levels.append(dict(coarse.info, level="designed"))
+    best = pilot
+    x_edges, z_edges = _designed_edges(field.grid, pilot)
+    coarse = None
     while True:
-        rx, rz = 2 * rx, 2 * rz
-        _require_memory(int(rx.sum() * rz.sum()), accuracy)
-        fine_field = reconstructed_field(field, rx, rz)
+        _require_memory((x_edges.size - 1) * (z_edges.size - 1), accuracy)
+        if coarse is None:
+            coarse_field = reconstructed_field(field, every_other_edge(x_edges), every_other_edge(z_edges))
+            coarse = solve_on_grid(coarse_field, size_ratio, params, scheme, _prolong(best, coarse_field.grid), solver)
+            levels.append(dict(coarse.info, level="coarse"))
+        fine_field = reconstructed_field(field, x_edges, z_edges)
         fine = solve_on_grid(fine_field, size_ratio, params, scheme, _prolong(coarse, fine_field.grid), solver)
-        levels.append(dict(fine.info, level="refined"))
+        levels.append(dict(fine.info, level="fine"))
         estimate = richardson_estimate(fine.grid, fine.density, coarse.grid, coarse.density, ratio=2.0, order=order)
+        levels[-1]["error_estimate"] = estimate.as_dict()
         if _within(estimate, fine.grid, fine.density, accuracy):
             return AdaptiveSolution(fine, estimate, levels)
-        coarse = fine
+        best = fine
+        # redesign from the better solution; if that asks for little more, refine everywhere by 2
+        redesigned = _designed_edges(field.grid, fine)
+        cells = (redesigned[0].size - 1) * (redesigned[1].size - 1)
+        if cells > REDESIGN_GROWTH * fine.grid.mask.size:
+            x_edges, z_edges = redesigned
+            coarse = None
+        else:
+            coarse = fine
+            x_edges, z_edges = _midpoints_added(x_edges), _midpoints_added(z_edges)
+
+
+def _designed_edges(grid: RectilinearGrid, solve: GridSolve) -> tuple[np.ndarray, np.ndarray]:
+    """Fine edges of the next pair, designed from ``solve``'s density remapped to the data grid."""
+    density = remap_density(solve.density, solve.grid.x_edges, solve.grid.z_edges, grid.x_edges, grid.z_edges)
+    rx, rz = design_factors(grid, density, 2.0 * POINTS_PER_WIDTH)
+    if solve.grid.shape != grid.shape:  # never coarser than the solve it was designed from
+        previous_x = np.bincount(np.searchsorted(grid.x_edges, solve.grid.x, side="right") - 1, minlength=grid.shape[0])
+        previous_z = np.bincount(np.searchsorted(grid.z_edges, solve.grid.z, side="right") - 1, minlength=grid.shape[1])
+        rx, rz = np.maximum(rx, previous_x), np.maximum(rz, previous_z)
+    return _refined_edges(grid, rx, rz)
+
+
+def _midpoints_added(edges: np.ndarray) -> np.ndarray:
+    """Every cell split in two."""
+    return np.sort(np.concatenate((edges, 0.5 * (edges[1:] + edges[:-1]))))
 
 
 def _prolong(solve: GridSolve, grid: RectilinearGrid) -> np.ndarray:
-    """The density of ``solve`` on the finer ``grid`` (conservative remap)."""
-    return remap_density(solve.density, solve.grid.x_edges, solve.grid.z_edges, grid.x_edges, grid.z_edges)
+    """Starting density on ``grid`` from ``solve``: ln P interpolated linearly (the Gaussian-like
+    peaks stay smooth, which saves Picard steps), and never below the conservative remap
+    (which keeps cells next to mask edges well away from zero), 1/m²."""
+    remapped = remap_density(solve.density, solve.grid.x_edges, solve.grid.z_edges, grid.x_edges, grid.z_edges)
+    if min(solve.grid.shape) < 2:
+        return remapped
+    log_density = np.log(np.maximum(solve.density, np.finfo(float).tiny))
+    interpolate = RegularGridInterpolator(
+        (solve.grid.x, solve.grid.z), log_density, method="linear", bounds_error=False, fill_value=None
+    )
+    points = np.stack(np.meshgrid(grid.x, grid.z, indexing="ij"), axis=-1).reshape(-1, 2)
+    smooth = np.exp(np.clip(interpolate(points), -700.0, 700.0)).reshape(grid.shape)
+    return np.maximum(smooth, remapped)

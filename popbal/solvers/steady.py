@@ -14,7 +14,7 @@ from popbal.fields.kinematic import KinematicField
 from popbal.operator.transport import IntruderTransport
 from popbal.checks import require_choice, require_positive
 from popbal.closures import SegregationParameters
-from popbal.fields.reconstruction import reconstructed_field
+from popbal.fields.reconstruction import reconstructed_field, subdivide_edges
 from popbal.fields.remap import remap_density
 from popbal.solvers.accuracy import ErrorEstimate, richardson_estimate
 from popbal.solvers.adaptive import SCHEME_ORDERS, adaptive_steady, solve_on_grid
@@ -30,7 +30,7 @@ RESOLUTIONS: tuple[str, ...] = get_args(Resolution)
 Scheme = Literal["corrected", "exponential_fitting"]
 
 #: Default accuracy: estimated relative error of the widths (and of the centroid, relative to the width).
-DEFAULT_ACCURACY = 0.01
+DEFAULT_ACCURACY = 0.02
 
 
 def steady_intruder(
@@ -177,7 +177,9 @@ def _field_grid_estimate(result: IntruderDensity, scheme: str, k: int) -> ErrorE
     """Error of the k-th field-grid density from a second solve on the grid refined by 2."""
     field = result.field
     nx, nz = field.shape
-    finer = reconstructed_field(field, np.full(nx, 2), np.full(nz, 2))
+    x_edges = subdivide_edges(field.grid.x_edges, np.full(nx, 2))[0]
+    z_edges = subdivide_edges(field.grid.z_edges, np.full(nz, 2))[0]
+    finer = reconstructed_field(field, x_edges, z_edges)
     fine = solve_on_grid(finer, float(result.size_ratios[k]), result.params, scheme)
     return richardson_estimate(
         fine.grid, fine.density, field.grid, result.native_densities[k], order=SCHEME_ORDERS[scheme], of="coarse"

@@ -1,0 +1,116 @@
+"""Cost against accuracy of the steady density at the paper's parameters (c = 22 1/s, τ = 1 ms).
+
+For s/s̄ = 4.9 (and 2.1) on the analytic perpetual avalanche, the error of the
+widths (std x, std z) and of the centroid against a reference, and the wall
+time, for: exponential fitting on uniform grids (the old default), the corrected
+second-order scheme on the same uniform grids, and the adaptive default
+``steady_intruder(field, s)`` on the 124 × 25 and 248 × 50 fields. The reference is
+the adaptive solve at accuracy 1e-3; its own error estimate is printed with it.
+
+    python validation/bench_accuracy.py      # ~10 min on 2 cores
+
+writes ``validation/results/bench_accuracy.md`` and ``bench_accuracy.png``.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+import popbal
+from popbal.solvers.accuracy import density_moments
+
+RESULTS = Path(__file__).resolve().parent / "results"
+SIZES = (4.9, 2.1)
+UNIFORM = ((124, 25), (248, 50), (496, 100), (992, 200))
+
+
+def moments_mm(result: popbal.IntruderDensity) -> np.ndarray:
+    return density_moments(result.grids[0], result.native_densities[0]).as_array() * 1e3
+
+
+def timed(function, *args, **kwargs):
+    start = time.perf_counter()
+    value = function(*args, **kwargs)
+    return value, time.perf_counter() - start
+
+
+def main() -> None:
+    rows, points = [], {}
+    load = os.getloadavg()[0]
+    for size in SIZES:
+        reference, ref_time = timed(popbal.steady_intruder, popbal.default_field(), size, accuracy=1e-3)
+        ref = moments_mm(reference)
+        est = reference.error_estimate
+        rows.append(
+            f"| {size} | reference (adaptive, accuracy 1e-3) | {reference.grids[0].shape} | {ref_time:.1f} | "
+            f"{ref[0]:.2f}, {ref[1]:.2f} | {ref[2]:.2f}, {ref[3]:.3f} | est. {100 * est.relative_std_x:.2f} %, {100 * est.relative_std_z:.2f} % |"
+        )
+        for label, kwargs in (
+            ("exponential fitting, uniform", dict(resolution="field", scheme="exponential_fitting", estimate_error=False)),
+            ("corrected, uniform", dict(resolution="field", scheme="corrected", estimate_error=False)),
+        ):
+            for shape in UNIFORM:
+                if label.startswith("corrected") and shape[0] > 496:
+                    continue
+                field = popbal.perpetual_avalanche(shape)
+                result, elapsed = timed(popbal.steady_intruder, field, size, **kwargs)
+                m = moments_mm(result)
+                error = np.abs(m[2:] - ref[2:]) / ref[2:]
+                points.setdefault((size, label), []).append((elapsed, error.max()))
+                rows.append(
+                    f"| {size} | {label} | {shape} | {elapsed:.2f} | {m[0]:.2f}, {m[1]:.2f} | {m[2]:.2f}, {m[3]:.3f} | "
+                    f"{100 * error[0]:.1f} %, {100 * error[1]:.1f} % |"
+                )
+                print(rows[-1], flush=True)
+        for shape in ((124, 25), (248, 50)):
+            field = popbal.perpetual_avalanche(shape)
+            popbal.steady_intruder(field, size)  # warm (compilation, caches)
+            result, elapsed = timed(popbal.steady_intruder, field, size)
+            m = moments_mm(result)
+            error = np.abs(m[2:] - ref[2:]) / ref[2:]
+            points.setdefault((size, "adaptive default"), []).append((elapsed, error.max()))
+            rows.append(
+                f"| {size} | adaptive default, field {shape} | {result.grids[0].shape} | {elapsed:.2f} | {m[0]:.2f}, {m[1]:.2f} | "
+                f"{m[2]:.2f}, {m[3]:.3f} | {100 * error[0]:.2f} %, {100 * error[1]:.2f} % (est. {100 * result.error_estimate.relative_width:.2f} %) |"
+            )
+            print(rows[-1], flush=True)
+    header = [
+        "# Cost against accuracy at c = 22 1/s, τ = 1 ms (analytic perpetual avalanche)",
+        "",
+        f"`python validation/bench_accuracy.py`; 1-minute load average at the start {load:.2f} on 2 cores "
+        "(other processes were running: times are upper bounds).",
+        "",
+        "| s/s̄ | method | solution grid | wall time (s) | centroid x, z (mm) | std x, z (mm) | width error x, z |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    RESULTS.mkdir(exist_ok=True)
+    (RESULTS / "bench_accuracy.md").write_text("\n".join(header + rows) + "\n")
+    plot(points)
+    print("\n".join(header + rows))
+
+
+def plot(points: dict) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(SIZES), figsize=(5 * len(SIZES), 4), squeeze=False)
+    for ax, size in zip(axes[0], SIZES):
+        for (s, label), values in points.items():
+            if s == size:
+                t, e = np.array(values).T
+                ax.loglog(t, np.maximum(e, 1e-5), "o-", label=label)
+        ax.axhline(0.03, color="k", ls=":", lw=1)
+        ax.set(xlabel="wall time per size (s)", ylabel="largest relative width error", title=f"s/s̄ = {size}")
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(RESULTS / "bench_accuracy.png", dpi=120)
+
+
+if __name__ == "__main__":
+    main()
