@@ -9,6 +9,7 @@ import numpy as np
 from popbal.checks import require_positive
 from popbal.fields.grid import RectilinearGrid
 from popbal.fields.kinematic import KinematicField
+from popbal.memory import require_grid_memory
 
 #: Grid of the field stored under ``grids/`` and loaded by :func:`popbal.default_field`.
 DEFAULT_SHAPE = (248, 50)
@@ -96,12 +97,18 @@ def perpetual_avalanche(shape: tuple[int, int] = DEFAULT_SHAPE, **params: float)
     Returns
     -------
     KinematicField
+
+    Raises
+    ------
+    popbal.memory.InsufficientMemoryError
+        The field would not fit in the available memory (checked before allocating).
     """
     known = PerpetualAvalancheParameters.__dataclass_fields__
     unknown = sorted(set(params) - set(known))
     if unknown:
         raise ValueError(f"unknown perpetual_avalanche parameter(s) {unknown}; known: {sorted(known)}")
     p = PerpetualAvalancheParameters(**params)
+    require_grid_memory(shape, "field")
     grid = RectilinearGrid.uniform(shape, p.L, p.H)
     psi = stream_function(grid.x_edges, grid.z_edges, p)
     pressure = kinetic_pressure(grid.x, grid.z, p)

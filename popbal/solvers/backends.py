@@ -3,13 +3,13 @@ a direct and the iterative (multilevel) solve."""
 
 from __future__ import annotations
 
-import os
 from typing import Literal, Protocol, get_args
 
 import numpy as np
 import scipy.sparse as sp
 
 from popbal.checks import require_choice
+from popbal.memory import available_memory, direct_memory_estimate
 from popbal.solvers.sparse_lu import OrderedLU
 
 #: ``superlu``: scipy's SuperLU without pivoting (non-negative to round-off, ordering
@@ -21,25 +21,6 @@ from popbal.solvers.sparse_lu import OrderedLU
 Solver = Literal["auto", "superlu", "pardiso", "iterative"]
 SOLVERS: tuple[str, ...] = get_args(Solver)
 DIRECT_SOLVERS = ("superlu", "pardiso")
-
-#: Bytes per LU non-zero including SuperLU's working memory (measured: 4.0 GB peak for
-#: 1.3e8 non-zeros at 1.6 million cells), and the fill per cell, 6 log₂ n (measured
-#: 13–82 non-zeros per cell from 744 to 1.6 million cells: this bounds it from above).
-_BYTES_PER_NONZERO = 30.0
-
-
-def direct_memory_estimate(n_cells: int) -> float:
-    """Upper estimate of the memory a SuperLU steady solve needs, bytes."""
-    return _BYTES_PER_NONZERO * 6.0 * np.log2(max(n_cells, 2)) * n_cells
-
-
-def available_memory() -> float:
-    """Physical memory available now, bytes (from sysconf; infinite where unknown)."""
-    try:
-        return float(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
-    except (ValueError, OSError, AttributeError):
-        return float("inf")
-
 
 def choose_solver(solver: str, n_cells: int) -> str:
     """Resolve ``auto`` to ``superlu`` or ``iterative`` for a problem of ``n_cells`` unknowns."""
