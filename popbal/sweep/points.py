@@ -14,6 +14,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import zipfile
 from pathlib import Path
 from typing import NamedTuple
 
@@ -96,6 +97,24 @@ def write_point(path: str | os.PathLike, values: dict[str, np.ndarray]) -> Path:
             np.savez(handle, **values)
 
     return write_atomic(path, save)
+
+
+class DamagedPointFile(UserWarning):
+    """A point file that exists but cannot be read back; the sweep recomputes the point."""
+
+
+def point_damage(path: str | os.PathLike, shape: tuple[int, int]) -> str | None:
+    """Why the point file at ``path`` is unusable for a grid of ``shape`` cells, or ``None`` if it is complete."""
+    try:
+        stored = read_point(path)
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as error:
+        return f"unreadable: {error or type(error).__name__}"
+    missing = sorted({"density", *POINT_SCALARS} - set(stored))
+    if missing:
+        return f"missing the arrays {missing}"
+    if stored["density"].shape != tuple(shape):
+        return f"density of shape {stored['density'].shape}, expected {tuple(shape)}"
+    return None
 
 
 def read_point(path: str | os.PathLike) -> dict[str, np.ndarray]:

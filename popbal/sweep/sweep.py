@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import itertools
 import os
+import warnings
 from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -25,11 +26,15 @@ from popbal.closures import CLOSURES, Closure
 from popbal.fields.kinematic import KinematicField
 from popbal.io.atomic import write_atomic
 from popbal.io.metadata import METADATA_NAME, metadata_json, run_metadata
+from popbal.io.run_folder import RunInterrupted, require_writable_folder
 from popbal.solvers.arguments import require_field
+from popbal.sweep.connection import DEFAULT_CONNECT_TIMEOUT, require_scheduler
 from popbal.sweep.points import (
     POINT_SCALARS,
+    DamagedPointFile,
     SweepPoint,
     field_fingerprint,
+    point_damage,
     point_path,
     read_point,
     solve_point,
@@ -81,6 +86,7 @@ def run_sweep(
     work_dir: str | os.PathLike | None = None,
     client: Client | None = None,
     scheduler: str | None = None,
+    connect_timeout: float = DEFAULT_CONNECT_TIMEOUT,
     n_workers: int = 2,
     processes: bool = True,
     progress: bool = True,
@@ -103,6 +109,9 @@ def run_sweep(
         Run on this client's cluster.
     scheduler : str, optional
         Address of a running scheduler (e.g. ``tcp://host:8786``) to connect to.
+    connect_timeout : float
+        Seconds the scheduler has to accept the connection and answer; after that,
+        :class:`popbal.sweep.connection.SchedulerUnreachable` is raised.
     n_workers : int
         Workers of the ``LocalCluster`` started when neither ``client`` nor
         ``scheduler`` is given (one thread each).
@@ -115,7 +124,10 @@ def run_sweep(
     -------
     SweepResult
         Solving raises the first failure of a point; the points finished before
-        it are kept, so calling again resumes.
+        it are kept, so calling again resumes. A point file that cannot be read
+        (a truncated copy, say) is named in a :class:`DamagedPointFile` warning
+        and recomputed. Ctrl-C raises :class:`popbal.io.run_folder.RunInterrupted`
+        saying how many points were kept.
     """
     _require_dependencies()
     require_choice("closure", closure, CLOSURES)
@@ -128,8 +140,11 @@ def run_sweep(
     axes = {
         name: _axis(name, values) for name, values in (("size_ratio", size_ratios), ("c", c_values), ("tau", tau_values))
     }
+    connect_timeout = require_positive("connect_timeout", connect_timeout)
     out = Path(out)
     work = Path(work_dir) if work_dir is not None else out.with_name(f"{out.stem}-points")
+    require_writable_folder(out.parent)
+    require_writable_folder(work)
     work.mkdir(parents=True, exist_ok=True)
     fingerprints = {label: field_fingerprint(field) for label, field in labelled.items()}
     points = [
@@ -138,10 +153,17 @@ def run_sweep(
             enumerate(labelled), *(enumerate(values.tolist()) for values in axes.values())
         )
     ]
-    pending = [point for point in points if not point.path.is_file()]
+    shape = next(iter(labelled.values())).grid.shape
+    pending = [point for point in points if not _stored(point, shape)]
     if pending:
-        with _connect(client, scheduler, n_workers, processes) as active:
-            _solve(active, labelled, pending, closure, progress)
+        try:
+            with _connect(client, scheduler, connect_timeout, n_workers, processes) as active:
+                _solve(active, labelled, pending, closure, progress)
+        except KeyboardInterrupt:
+            kept = sum(point.path.is_file() for point in points)
+            raise RunInterrupted(
+                f"kept {kept} of {len(points)} points in {work}; run the same sweep again to resume"
+            ) from None
     dataset = _assemble(labelled, axes, points, closure)
     dataset = dataset.isel(field=0, drop=True) if single else dataset
     write_atomic(out, lambda temporary: dataset.to_netcdf(temporary, engine="h5netcdf"))
@@ -182,15 +204,30 @@ def _axis(name: str, values: Sequence[float]) -> np.ndarray:
     return numbers
 
 
+def _stored(point: SweepPoint, shape: tuple[int, int]) -> bool:
+    """Whether the point's file holds a complete result; a damaged file is named in a warning and removed."""
+    if not point.path.is_file():
+        return False
+    damage = point_damage(point.path, shape)
+    if damage is None:
+        return True
+    warnings.warn(f"sweep point file {point.path} is damaged ({damage}); recomputing it", DamagedPointFile, stacklevel=3)
+    point.path.unlink(missing_ok=True)
+    return False
+
+
 @contextmanager
-def _connect(client: Client | None, scheduler: str | None, n_workers: int, processes: bool) -> Iterator[Client]:
+def _connect(
+    client: Client | None, scheduler: str | None, timeout: float, n_workers: int, processes: bool
+) -> Iterator[Client]:
     """The given client, a client of the scheduler at ``scheduler``, or one of a new LocalCluster."""
     from distributed import Client, LocalCluster
 
     if client is not None:
         yield client
     elif scheduler is not None:
-        with Client(scheduler) as connected:
+        require_scheduler(scheduler, timeout)
+        with Client(scheduler, timeout=timeout) as connected:
             yield connected
     else:
         local = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=processes, dashboard_address=None)
