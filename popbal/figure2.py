@@ -18,16 +18,12 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from popbal.fields.differences import cell_derivative  # noqa: E402
-from popbal.fields.kinematic import KinematicField  # noqa: E402
-from popbal.io.atomic import write_atomic  # noqa: E402
-from popbal.io.metadata import METADATA_NAME, metadata_json  # noqa: E402
+from popbal.fields.differences import cell_derivative
+from popbal.fields.kinematic import KinematicField
+from popbal.io.metadata import METADATA_NAME, metadata_json
+from popbal.plotting import new_figure, save_figure
 
 #: The panels of the paper's fig. 2: file stem, title, colour-bar label, colour map, symmetric colour range.
 FIGURE2_PANELS: tuple[tuple[str, str, str, str, bool], ...] = (
@@ -86,7 +82,8 @@ def write_figure2(
     for stem, title, label, cmap, symmetric in FIGURE2_PANELS:
         shown = np.where(grid.mask, values[stem], np.nan)
         limit = float(np.nanmax(np.abs(shown))) or 1.0
-        fig, ax = plt.subplots(figsize=(8.0, 8.0 * height / width + 0.9), constrained_layout=True)
+        fig = new_figure((8.0, 8.0 * height / width + 0.9))
+        ax = fig.subplots()
         image = ax.pcolormesh(
             grid.x_edges,
             grid.z_edges,
@@ -103,10 +100,5 @@ def write_figure2(
         ax.set_xlabel("x (m)")
         ax.set_ylabel("z (m)")
         ax.set_title(title, fontsize=10)
-        written.append(
-            write_atomic(
-                out / f"figure2_{stem}.png", lambda tmp: fig.savefig(tmp, dpi=130, format="png", metadata=record)
-            )
-        )
-        plt.close(fig)
+        written.append(save_figure(fig, out / f"figure2_{stem}.png", metadata=record))
     return written

@@ -1,19 +1,41 @@
-"""Figures: density maps with streamlines of the intruder velocity (the paper's fig. 3 style)."""
+"""Figures: density maps with streamlines of the intruder velocity (the paper's fig. 3 style).
+
+Every popbal figure is a :class:`matplotlib.figure.Figure` made by :func:`new_figure`
+and never registered with pyplot, so drawing and saving it needs no GUI backend and
+leaves the backend a notebook or script has chosen untouched; matplotlib itself is
+imported only when a figure is drawn.
+"""
 
 from __future__ import annotations
 
 import os
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from popbal.fields.grid import RectilinearGrid
+from popbal.io.atomic import write_atomic
 
-from popbal.fields.grid import RectilinearGrid  # noqa: E402
-from popbal.io.atomic import write_atomic  # noqa: E402
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+
+#: Resolution of the saved PNG files, dots per inch.
+DPI = 130
+
+
+def new_figure(figsize: tuple[float, float]) -> Figure:
+    """An empty figure of ``figsize`` (inches) with constrained layout, outside pyplot."""
+    from matplotlib.figure import Figure
+
+    return Figure(figsize=figsize, layout="constrained")
+
+
+def save_figure(figure: Figure, path: str | os.PathLike, metadata: Mapping[str, str] | None = None) -> Path:
+    """Write ``figure`` to the PNG file ``path`` atomically, with optional PNG text chunks ``metadata``."""
+    return write_atomic(path, lambda tmp: figure.savefig(tmp, dpi=DPI, format="png", metadata=metadata))
 
 
 def plot_density_panels(
@@ -41,9 +63,8 @@ def plot_density_panels(
         Scale each map by its maximum, as the paper's normalised histograms.
     """
     n = len(densities)
-    fig, axes = plt.subplots(
-        n, 1, figsize=_figure_size(grid, n, 1), squeeze=False, constrained_layout=True
-    )
+    fig = new_figure(_figure_size(grid, n, 1))
+    axes = fig.subplots(n, 1, squeeze=False)
     for k, (ax, density, title) in enumerate(zip(axes[:, 0], densities, titles)):
         _draw_density(
             fig,
@@ -54,7 +75,7 @@ def plot_density_panels(
             normalise,
             None if velocities is None else velocities[k],
         )
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_density_comparison(
@@ -80,18 +101,13 @@ def plot_density_comparison(
         ``velocities[j][k]``: cell-centred velocity (m/s) drawn as white streamlines, or None.
     """
     n_rows, n_columns = len(columns[0]), len(columns)
-    fig, axes = plt.subplots(
-        n_rows,
-        n_columns,
-        figsize=_figure_size(grid, n_rows, n_columns),
-        squeeze=False,
-        constrained_layout=True,
-    )
+    fig = new_figure(_figure_size(grid, n_rows, n_columns))
+    axes = fig.subplots(n_rows, n_columns, squeeze=False)
     for j, (maps, names) in enumerate(zip(columns, titles)):
         for k, (density, title) in enumerate(zip(maps, names)):
             velocity = None if velocities is None else velocities[j][k]
             _draw_density(fig, axes[k, j], grid, density, title, True, velocity)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def _figure_size(
@@ -102,8 +118,8 @@ def _figure_size(
 
 
 def _draw_density(
-    fig: plt.Figure,
-    ax: plt.Axes,
+    fig: Figure,
+    ax: Axes,
     grid: RectilinearGrid,
     density: np.ndarray,
     title: str,
@@ -118,7 +134,7 @@ def _draw_density(
         grid.x_edges, grid.z_edges, values.T, cmap="viridis", shading="flat"
     )
     fig.colorbar(image, ax=ax, label="P / max P" if normalise else "P (1/m²)", pad=0.01)
-    if velocity is not None and grid.is_uniform:
+    if velocity is not None and grid.is_uniform and min(grid.shape) >= 2:  # streamplot needs two cells per axis
         ax.streamplot(
             grid.x,
             grid.z,
@@ -135,9 +151,3 @@ def _draw_density(
     ax.set_ylim(grid.z_edges[0], grid.z_edges[-1])
     ax.set_ylabel("z (m)")
     ax.set_xlabel("x (m)")
-
-
-def _save(fig: plt.Figure, path: str | os.PathLike) -> Path:
-    result = write_atomic(path, lambda tmp: fig.savefig(tmp, dpi=130, format="png"))
-    plt.close(fig)
-    return result

@@ -5,13 +5,8 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-
-from popbal.fitting.fit import DragRateFit  # noqa: E402
-from popbal.io.atomic import write_atomic  # noqa: E402
+from popbal.fitting.fit import DragRateFit
+from popbal.plotting import new_figure, save_figure
 
 #: Axis labels of the misfits.
 DISTANCE_LABELS = {"kl": "KL divergence", "l1": "L1 distance", "hellinger": "Hellinger distance"}
@@ -28,7 +23,8 @@ def plot_misfit_curve(path: str | os.PathLike, fit: DragRateFit) -> Path:
         With ``fit_tau`` the curve is the misfit minimised over the τ grid.
     """
     c_grid, total = fit.misfit_curve
-    fig, ax = plt.subplots(figsize=(6.4, 4.2), constrained_layout=True)
+    fig = new_figure((6.4, 4.2))
+    ax = fig.subplots()
     for ratio, curve in zip(fit.size_ratios, fit.per_size_curve.T):
         ax.plot(c_grid, curve, lw=0.9, alpha=0.8, label=f"s/s̄ = {ratio:g}")
     ax.plot(c_grid, total, "k.-", lw=1.8, label="sum over sizes")
@@ -42,6 +38,4 @@ def plot_misfit_curve(path: str | os.PathLike, fit: DragRateFit) -> Path:
     tau_note = "best τ on the scan grid" if fit.tau_grid.size > 1 else "τ fixed"
     ax.set_title(f"misfit against c ({tau_note}; fit: τ = {fit.tau:.3g} s)", fontsize=10)
     ax.legend(fontsize=8)
-    result = write_atomic(path, lambda tmp: fig.savefig(tmp, dpi=130, format="png"))
-    plt.close(fig)
-    return result
+    return save_figure(fig, path)

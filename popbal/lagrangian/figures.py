@@ -5,16 +5,11 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
-from matplotlib.colors import TwoSlopeNorm
 
 from popbal.fields.grid import RectilinearGrid
-from popbal.io.atomic import write_atomic
 from popbal.lagrangian.ftle import FTLEField
+from popbal.plotting import new_figure, save_figure
 
 
 def plot_velocity_and_ftle(
@@ -39,13 +34,17 @@ def plot_velocity_and_ftle(
     title : str
         Figure title.
     """
+    from matplotlib.colors import TwoSlopeNorm
+
     ux, uz = velocity
     aspect = (grid.x_edges[-1] - grid.x_edges[0]) / (grid.z_edges[-1] - grid.z_edges[0])
-    fig, axes = plt.subplots(2, 1, figsize=(8.0, 2 * 8.0 / aspect * 1.3 + 0.8), constrained_layout=True)
+    fig = new_figure((8.0, 2 * 8.0 / aspect * 1.3 + 0.8))
+    axes = fig.subplots(2, 1)
     speed = np.where(grid.mask, np.hypot(ux, uz), np.nan)
     image = axes[0].pcolormesh(grid.x_edges, grid.z_edges, speed.T, cmap="magma", shading="flat")
     fig.colorbar(image, ax=axes[0], label="|ū + û| (m/s)", pad=0.01)
-    axes[0].streamplot(grid.x, grid.z, ux.T, uz.T, color="white", density=1.2, linewidth=0.6, arrowsize=0.6)
+    if min(grid.shape) >= 2:  # streamplot needs two cells per axis
+        axes[0].streamplot(grid.x, grid.z, ux.T, uz.T, color="white", density=1.2, linewidth=0.6, arrowsize=0.6)
     axes[0].set_title(f"{title}: intruder velocity ū + û", fontsize=9)
     exponent = result.exponent
     finite = exponent[np.isfinite(exponent)]
@@ -62,6 +61,4 @@ def plot_velocity_and_ftle(
         ax.set_ylim(grid.z_edges[0], grid.z_edges[-1])
         ax.set_ylabel("z (m)")
     axes[-1].set_xlabel("x (m)")
-    written = write_atomic(path, lambda tmp: fig.savefig(tmp, dpi=130, format="png"))
-    plt.close(fig)
-    return written
+    return save_figure(fig, path)

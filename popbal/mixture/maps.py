@@ -6,15 +6,11 @@ import os
 from collections.abc import Sequence
 from pathlib import Path
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from popbal.fields.grid import RectilinearGrid  # noqa: E402
-from popbal.io.atomic import write_atomic  # noqa: E402
-from popbal.mixture.results import MixtureComposition  # noqa: E402
+from popbal.fields.grid import RectilinearGrid
+from popbal.mixture.results import MixtureComposition
+from popbal.plotting import new_figure, save_figure
 
 
 def plot_maps(
@@ -44,9 +40,8 @@ def plot_maps(
     aspect = (grid.x_edges[-1] - grid.x_edges[0]) / (grid.z_edges[-1] - grid.z_edges[0])
     width = 8.0 * min(columns, 2)
     panel_height = width / columns / aspect * 1.3 + 0.3
-    fig, axes = plt.subplots(
-        rows, columns, figsize=(width, rows * panel_height + 0.5), squeeze=False, constrained_layout=True
-    )
+    fig = new_figure((width, rows * panel_height + 0.5))
+    axes = fig.subplots(rows, columns, squeeze=False)
     for ax in axes.ravel()[n:]:
         ax.set_visible(False)
     for ax, values, title, label in zip(axes.ravel(), maps, titles, labels):
@@ -60,9 +55,7 @@ def plot_maps(
         ax.set_ylim(grid.z_edges[0], grid.z_edges[-1])
         ax.set_xlabel("x (m)", fontsize=8)
         ax.set_ylabel("z (m)", fontsize=8)
-    result = write_atomic(path, lambda tmp: fig.savefig(tmp, dpi=130, format="png"))
-    plt.close(fig)
-    return result
+    return save_figure(fig, path)
 
 
 def plot_mean_sizes(path: str | os.PathLike, composition: MixtureComposition, title: str) -> Path:
