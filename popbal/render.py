@@ -73,6 +73,15 @@ def panel_arrays(names: Sequence[str]) -> list[str]:
     return chosen
 
 
+def require_drawable(name: str, values: np.ndarray) -> None:
+    """Raise ``ValueError`` if the cell array ``name`` has no finite value to draw (all NaN or inf, or empty)."""
+    if not np.isfinite(values).any():
+        raise ValueError(
+            f"cell array {name!r} holds no finite value ({values.size} cells, all NaN or inf): nothing to draw; "
+            "the run that wrote it failed or the file was damaged"
+        )
+
+
 def _style(name: str) -> tuple[str, str]:
     """Colour map and colour-bar title of a cell array."""
     if name == "density":
@@ -138,6 +147,8 @@ def render_mesh(
         raise ValueError(f"no cell data {unknown} to draw; the file has {sorted(names)}")
     if "mask" in names:
         mesh = mesh.threshold(0.5, scalars="mask", preference="cell")
+    for name in chosen:
+        require_drawable(name, np.asarray(mesh.cell_data[name]))
     lines = _streamlines(mesh)
     xmin, xmax, zmin, zmax, _, _ = mesh.bounds
     world_width = 1.04 * (xmax - xmin)

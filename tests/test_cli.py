@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from popbal.cli import main
-from popbal.io import read_grid_vtu
+from popbal.io import read_grid_vtu, read_vtu_metadata
+from popbal.io.run_folder import MANIFEST_NAME, read_manifest
 
 
 def test_steady_writes_figure_vtk_and_summary(tmp_path, capsys) -> None:
@@ -65,3 +66,57 @@ def test_bad_options_are_rejected_by_the_parser(argv, message, capsys) -> None:
         main(argv)
     assert exit_info.value.code == 2
     assert message in capsys.readouterr().err
+
+
+def test_evolve_records_the_step_it_used(tmp_path) -> None:
+    # t_end = 1 s with --dt 0.3 s: four steps of 0.25 s, not three of 0.3 s and a stub
+    out = tmp_path / "evolve"
+    assert main(["evolve", "--grid", "8x4", "--t-end", "1", "--dt", "0.3", "--ratio", "2.1", "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["configuration"]["dt"] == 0.25 and summary["configuration"]["dt_requested"] == 0.3
+    assert summary["sizes"][0]["n_steps"] == 4
+
+
+def test_a_rerun_replaces_every_file_of_the_earlier_run(tmp_path) -> None:
+    out = tmp_path / "run"
+    (tmp_path / "run").mkdir()
+    (out / "notes.txt").write_text("mine")  # not written by popbal: left alone
+    assert main(["steady", "--grid", "8x4", "--ratio", "2.1,1.2", "--out", str(out)]) == 0
+    first = read_manifest(out)
+    assert main(["evolve", "--grid", "8x4", "--t-end", "0.5", "--ratio", "3.4", "--out", str(out)]) == 0
+    second = read_manifest(out)
+    assert second["run_id"] != first["run_id"]
+    assert sorted(path.name for path in out.iterdir()) == sorted([*second["files"], MANIFEST_NAME, "notes.txt"])
+    assert second["files"] == ["evolve.png", "evolve_s3p4.vtu", "summary.json"]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["run_id"] == second["run_id"] == read_vtu_metadata(out / "evolve_s3p4.vtu")["run_id"]
+
+
+def test_ctrl_c_keeps_the_earlier_run_and_says_so(tmp_path, capsys, monkeypatch) -> None:
+    out = tmp_path / "run"
+    assert main(["steady", "--grid", "8x4", "--ratio", "2.1", "--out", str(out)]) == 0
+    before = {path.name: path.read_bytes() for path in out.iterdir()}
+    capsys.readouterr()
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr("popbal.commands.evolve.evolve_intruder", interrupted)
+    with pytest.raises(SystemExit) as exit_info:
+        main(["evolve", "--grid", "8x4", "--ratio", "2.1", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert exit_info.value.code == 130 and "Traceback" not in err and err.count("\n") == 1
+    assert f"popbal evolve: interrupted; {out} still holds the 3 files of the earlier run" in err
+    assert {path.name: path.read_bytes() for path in out.iterdir()} == before  # no staging folder left either
+
+
+def test_ctrl_c_in_a_new_folder_leaves_nothing(tmp_path, capsys, monkeypatch) -> None:
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr("popbal.commands.steady.steady_intruder", interrupted)
+    with pytest.raises(SystemExit) as exit_info:
+        main(["steady", "--grid", "8x4", "--out", str(tmp_path / "new")])
+    assert exit_info.value.code == 130
+    assert "nothing of this run was written" in capsys.readouterr().err
+    assert not (tmp_path / "new").exists()

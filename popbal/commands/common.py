@@ -5,22 +5,33 @@ from __future__ import annotations
 import argparse
 import re
 from pathlib import Path
+from typing import Any
 
 from popbal.closures import CLOSURES, DEFAULT_CORRELATION_TIME, DEFAULT_DRAG_RATE
 from popbal.fields.default import default_field
 from popbal.fields.kinematic import KinematicField
 from popbal.fields.perpetual_avalanche import perpetual_avalanche
+from popbal.io.metadata import run_metadata
+from popbal.io.run_folder import RunFolder
+from popbal.memory import require_grid_memory
 
 #: The paper's five intruder sizes s/s̄ (its fig. 3).
 PAPER_SIZE_RATIOS = (4.9, 3.4, 2.1, 1.6, 1.2)
+#: Fewest cells along each axis of a ``--grid`` or ``--seeds`` (streamlines need two).
+MIN_CELLS = 2
 
 
 def grid_shape(text: str) -> tuple[int, int]:
-    """Parse ``NXxNZ`` (e.g. ``248x50``)."""
-    match = re.fullmatch(r"\s*(\d+)\s*[xX×]\s*(\d+)\s*", text)
-    if not match or min(int(match[1]), int(match[2])) < 1:
-        raise argparse.ArgumentTypeError(f"grid must look like NXxNZ with positive integers, e.g. 248x50; got {text!r}")
-    return int(match[1]), int(match[2])
+    """Parse ``NXxNZ`` (e.g. ``248x50``), each at least :data:`MIN_CELLS`."""
+    match = re.fullmatch(r"\s*([-+]?\d+)\s*[xX×]\s*([-+]?\d+)\s*", text)
+    if not match:
+        raise argparse.ArgumentTypeError(f"grid must look like NXxNZ with two integers, e.g. 248x50; got {text!r}")
+    shape = int(match[1]), int(match[2])
+    if min(shape) < MIN_CELLS:
+        raise argparse.ArgumentTypeError(
+            f"grid needs at least {MIN_CELLS} cells along each axis, e.g. 248x50; got {text!r}"
+        )
+    return shape
 
 
 def number_list(text: str, what: str = "values") -> list[float]:
@@ -69,17 +80,28 @@ def add_model_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--closure", choices=CLOSURES, default="fick", help="diffusion closure (default %(default)s)")
 
 
-def load_kinematics(args: argparse.Namespace) -> KinematicField:
-    """The field chosen by ``--grid`` / ``--field``."""
+def load_kinematics(args: argparse.Namespace, *, n_classes: int = 1) -> KinematicField:
+    """The field chosen by ``--grid`` / ``--field``, refused if the command's task would not fit in memory.
+
+    The task is ``args.task`` (see :data:`popbal.memory.TASKS`, ``steady`` by
+    default); a ``--grid`` is checked before the field is built.
+    """
     from popbal.io.field_files import load_field
 
-    if getattr(args, "field", None) is not None:
-        return load_field(args.field)
+    task = getattr(args, "task", "steady")
     if getattr(args, "grid", None) is not None:
+        require_grid_memory(args.grid, task, n_classes=n_classes)
         return perpetual_avalanche(args.grid)
-    return default_field()
+    field = load_field(args.field) if getattr(args, "field", None) is not None else default_field()
+    require_grid_memory(field.shape, task, n_classes=n_classes)
+    return field
 
 
 def model_configuration(args: argparse.Namespace) -> dict:
     """The model parameters of a run, for its metadata."""
     return {"c": args.c, "tau": args.tau, "closure": args.closure}
+
+
+def folder_metadata(folder: RunFolder, configuration: dict[str, Any], field: KinematicField) -> dict[str, Any]:
+    """The metadata of a run's outputs: :func:`popbal.io.metadata.run_metadata` and the run id."""
+    return {**run_metadata(configuration, field.metadata), "run_id": folder.run_id}

@@ -9,11 +9,12 @@ from popbal.commands.common import (
     add_field_arguments,
     add_model_arguments,
     add_ratio_argument,
+    folder_metadata,
     load_kinematics,
     model_configuration,
 )
 from popbal.io.intruder_outputs import write_intruder_outputs
-from popbal.io.metadata import run_metadata
+from popbal.io.run_folder import run_folder
 from popbal.operator.transport import IntruderTransport
 from popbal.solvers.transient import DEFAULT_TIME_STEP, evolve_intruder
 
@@ -26,30 +27,38 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_field_arguments(parser)
     add_model_arguments(parser)
     parser.add_argument("--out", type=Path, default=Path("popbal-evolve"), help="output directory (default %(default)s)")
-    parser.set_defaults(run=run)
+    parser.set_defaults(run=run, task="evolve")
 
 
 def run(args: argparse.Namespace) -> int:
-    field = load_kinematics(args)
-    transport = IntruderTransport(field)
-    runs = [
-        evolve_intruder(
-            field, ratio, args.t_end, dt=args.dt, c=args.c, tau=args.tau, closure=args.closure, progress=True
+    with run_folder(args.out) as folder:
+        field = load_kinematics(args)
+        transport = IntruderTransport(field)
+        runs = [
+            evolve_intruder(
+                field, ratio, args.t_end, dt=args.dt, c=args.c, tau=args.tau, closure=args.closure, progress=True
+            )
+            for ratio in args.ratio
+        ]
+        # the step actually used: t_end split into whole steps no longer than --dt
+        configuration = {
+            "command": "evolve", "t_end": args.t_end, "dt": runs[0].info["dt"], "dt_requested": args.dt,
+            "size_ratios": list(args.ratio),
+        }
+        summary = write_intruder_outputs(
+            folder.path,
+            field,
+            args.ratio,
+            [run.density for run in runs],
+            [transport.cell_drift(run.size_ratio, run.params) for run in runs],
+            [
+                {"mass_error": run.mass_error, "solve_time_s": run.info["wall_time"], "n_steps": run.info["n_steps"]}
+                for run in runs
+            ],
+            folder_metadata(folder, {**configuration, **model_configuration(args)}, field),
+            title=f"after {args.t_end:g} s",
+            stem="evolve",
         )
-        for ratio in args.ratio
-    ]
-    configuration = {"command": "evolve", "t_end": args.t_end, "dt": args.dt, "size_ratios": list(args.ratio)}
-    summary = write_intruder_outputs(
-        args.out,
-        field,
-        args.ratio,
-        [run.density for run in runs],
-        [transport.cell_drift(run.size_ratio, run.params) for run in runs],
-        [{"mass_error": run.mass_error, "solve_time_s": run.info["wall_time"], "n_steps": run.info["n_steps"]} for run in runs],
-        run_metadata({**configuration, **model_configuration(args)}, field.metadata),
-        title=f"after {args.t_end:g} s",
-        stem="evolve",
-    )
     for entry in summary["sizes"]:
         print(
             f"s/s̄ = {entry['size_ratio']:<4g} peak at (x, z) = ({entry['peak_x']:.3f}, {entry['peak_z']:.3f}) m, "

@@ -4,16 +4,19 @@ from __future__ import annotations
 
 import argparse
 import json
+import zipfile
 from pathlib import Path
+from typing import Any
 
 from popbal.closures import CLOSURES, DEFAULT_CORRELATION_TIME
-from popbal.commands.common import add_field_arguments, load_kinematics
+from popbal.commands.common import add_field_arguments, folder_metadata, load_kinematics
+from popbal.fields.kinematic import KinematicField
 from popbal.fitting.distances import DISTANCES
 from popbal.fitting.figure import plot_misfit_curve
-from popbal.fitting.fit import fit_drag_rate
-from popbal.fitting.observations import load_observations
+from popbal.fitting.fit import DragRateFit, fit_drag_rate
+from popbal.fitting.observations import Observations, load_observations
 from popbal.io.atomic import write_text_atomic
-from popbal.io.metadata import run_metadata
+from popbal.io.run_folder import RunFolder, run_folder
 
 
 def bounds_pair(text: str) -> tuple[float, float]:
@@ -54,12 +57,43 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--confidence", type=float, default=0.95, help="coverage of the interval (default %(default)s)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the bootstrap resampling (default %(default)s)")
     parser.add_argument("--out", type=Path, default=Path("popbal-fit"), help="output directory (default %(default)s)")
-    parser.set_defaults(run=run)
+    parser.set_defaults(run=run, task="steady")
+
+
+def read_observations(path: Path) -> Observations:
+    """:func:`popbal.fitting.observations.load_observations`, refusing first a file that is not an ``.npz`` archive."""
+    if path.is_file() and not zipfile.is_zipfile(path):
+        raise ValueError(
+            f"{path} is not an .npz archive; expected one written by numpy.savez with the arrays "
+            "size_ratios (ns,) and counts or density (nx, nz, ns)"
+        )
+    return load_observations(path)
 
 
 def run(args: argparse.Namespace) -> int:
-    field = load_kinematics(args)
-    observations = load_observations(args.observations)
+    observations = read_observations(args.observations)
+    with run_folder(args.out) as folder:
+        field = load_kinematics(args)
+        fit, record = _fit(args, field, observations, folder)
+        figure = plot_misfit_curve(folder.path / "fit.png", fit)
+        record["figure"] = figure.name
+        write_text_atomic(folder.path / "fit.json", json.dumps(record, indent=2) + "\n")
+    interval = ""
+    if fit.interval is not None:
+        interval = f", {100 * fit.confidence:g} % interval [{fit.interval[0]:.3g}, {fit.interval[1]:.3g}]"
+    print(f"c = {fit.c:.4g} 1/s{interval}; τ = {fit.tau:.3g} s; {fit.distance} misfit {fit.misfit:.4f}")
+    for ratio, misfit in zip(fit.size_ratios, fit.per_size_misfit):
+        print(f"  s/s̄ = {ratio:<4g} misfit {misfit:.4f}")
+    if fit.on_bound:
+        print("warning: the optimum lies on a bound of the search; widen --c-bounds / --tau-bounds")
+    print(f"wrote {args.out}/fit.json and {args.out}/{figure.name}")
+    return 0
+
+
+def _fit(
+    args: argparse.Namespace, field: KinematicField, observations: Observations, folder: RunFolder
+) -> tuple[DragRateFit, dict[str, Any]]:
+    """The fit of the observations and the record written to ``fit.json`` (without the figure's name)."""
     configuration = {
         "command": "fit",
         "observations": str(args.observations),
@@ -93,16 +127,4 @@ def run(args: argparse.Namespace) -> int:
         seed=args.seed,
         progress=True,
     )
-    figure = plot_misfit_curve(args.out / "fit.png", fit)
-    record = {**fit.to_dict(), "figure": figure.name, **run_metadata(configuration, field.metadata)}
-    write_text_atomic(args.out / "fit.json", json.dumps(record, indent=2) + "\n")
-    interval = ""
-    if fit.interval is not None:
-        interval = f", {100 * fit.confidence:g} % interval [{fit.interval[0]:.3g}, {fit.interval[1]:.3g}]"
-    print(f"c = {fit.c:.4g} 1/s{interval}; τ = {fit.tau:.3g} s; {fit.distance} misfit {fit.misfit:.4f}")
-    for ratio, misfit in zip(fit.size_ratios, fit.per_size_misfit):
-        print(f"  s/s̄ = {ratio:<4g} misfit {misfit:.4f}")
-    if fit.on_bound:
-        print("warning: the optimum lies on a bound of the search; widen --c-bounds / --tau-bounds")
-    print(f"wrote {args.out}/fit.json and {args.out}/{figure.name}")
-    return 0
+    return fit, {**fit.to_dict(), **folder_metadata(folder, configuration, field)}

@@ -9,13 +9,13 @@ from pathlib import Path
 import numpy as np
 
 from popbal.closures import DEFAULT_DRAG_RATE
-from popbal.commands.common import add_field_arguments, grid_shape, load_kinematics
+from popbal.commands.common import add_field_arguments, folder_metadata, grid_shape, load_kinematics
 from popbal.io.atomic import write_text_atomic
 from popbal.io.intruder_outputs import size_label
-from popbal.io.metadata import run_metadata
+from popbal.io.run_folder import run_folder
 from popbal.io.vtk import write_grid_vtu
 from popbal.lagrangian.figures import plot_velocity_and_ftle
-from popbal.lagrangian.ftle import DEFAULT_FTLE_DT, DEFAULT_HORIZON, DIRECTIONS, ftle
+from popbal.lagrangian.ftle import DEFAULT_FTLE_DT, DEFAULT_HORIZON, DIRECTIONS, FTLEField, ftle
 from popbal.operator.transport import IntruderTransport
 from popbal.solvers.arguments import segregation_parameters
 
@@ -32,20 +32,47 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--c", type=float, default=DEFAULT_DRAG_RATE, help="drag rate c, 1/s (default %(default)s)")
     add_field_arguments(parser)
     parser.add_argument("--out", type=Path, default=Path("popbal-ftle"), help="output directory (default %(default)s)")
-    parser.set_defaults(run=run)
+    parser.set_defaults(run=run, task="lagrangian")
 
 
 def run(args: argparse.Namespace) -> int:
-    field = load_kinematics(args)
-    result = ftle(field, args.ratio, T=args.T, direction=args.direction, seeds=args.seeds, dt=args.dt, c=args.c, progress=True)
-    velocity = IntruderTransport(field).cell_drift(args.ratio, segregation_parameters(args.c, 1.0, "fick", None))
-    out = Path(args.out)
-    stem = f"ftle_{size_label(args.ratio)}_{args.direction}"
-    figure = plot_velocity_and_ftle(out / f"{stem}.png", field.grid, velocity, result, f"s/s̄ = {args.ratio:g}")
-    vtu = write_grid_vtu(out / f"{stem}.vtu", result.seeds, {"ftle": np.nan_to_num(result.exponent, nan=0.0)})
+    with run_folder(args.out) as folder:
+        field = load_kinematics(args)
+        result = ftle(
+            field, args.ratio, T=args.T, direction=args.direction, seeds=args.seeds, dt=args.dt, c=args.c, progress=True
+        )
+        velocity = IntruderTransport(field).cell_drift(args.ratio, segregation_parameters(args.c, 1.0, "fick", None))
+        stem = f"ftle_{size_label(args.ratio)}_{args.direction}"
+        figure = plot_velocity_and_ftle(
+            folder.path / f"{stem}.png", field.grid, velocity, result, f"s/s̄ = {args.ratio:g}"
+        )
+        vtu = write_grid_vtu(
+            folder.path / f"{stem}.vtu", result.seeds, {"ftle": np.nan_to_num(result.exponent, nan=0.0)}
+        )
+        statistics = ftle_statistics(result)
+        configuration = {
+            "command": "ftle", "size_ratio": args.ratio, "T": args.T, "direction": args.direction,
+            "seeds": list(result.seeds.shape), "dt": result.info["dt"], "c": args.c,
+        }
+        summary = {
+            **statistics, "wall_time_s": result.info["wall_time"], "figure": figure.name, "vtk": vtu.name,
+            **folder_metadata(folder, configuration, field),
+        }
+        write_text_atomic(folder.path / "summary.json", json.dumps(summary, indent=2) + "\n")
+    print(
+        f"s/s̄ = {args.ratio:g}: {args.direction} FTLE over {args.T:g} s in [{statistics['ftle_min']:.4f}, "
+        f"{statistics['ftle_max']:.4f}] 1/s, lowest at (x, z) = ({statistics['ftle_min_x']:.3f}, "
+        f"{statistics['ftle_min_z']:.3f}) m, {100 * statistics['fraction_negative']:.0f} % negative"
+    )
+    print(f"wrote {args.out}/summary.json, {figure.name} and {vtu.name}")
+    return 0
+
+
+def ftle_statistics(result: FTLEField) -> dict[str, float]:
+    """Range and mean of the exponents (1/s), where the lowest lies (m), and the share that is negative."""
     exponent = result.exponent
     low = np.unravel_index(np.nanargmin(exponent), exponent.shape)
-    statistics = {
+    return {
         "ftle_min": float(np.nanmin(exponent)),
         "ftle_max": float(np.nanmax(exponent)),
         "ftle_mean": float(np.nanmean(exponent)),
@@ -53,19 +80,3 @@ def run(args: argparse.Namespace) -> int:
         "ftle_min_z": float(result.seeds.z[low[1]]),
         "fraction_negative": float(np.mean(exponent[np.isfinite(exponent)] < 0)),
     }
-    configuration = {
-        "command": "ftle", "size_ratio": args.ratio, "T": args.T, "direction": args.direction,
-        "seeds": list(result.seeds.shape), "dt": result.info["dt"], "c": args.c,
-    }
-    summary = {
-        **statistics, "wall_time_s": result.info["wall_time"], "figure": figure.name, "vtk": vtu.name,
-        **run_metadata(configuration, field.metadata),
-    }
-    write_text_atomic(out / "summary.json", json.dumps(summary, indent=2) + "\n")
-    print(
-        f"s/s̄ = {args.ratio:g}: {args.direction} FTLE over {args.T:g} s in [{statistics['ftle_min']:.4f}, "
-        f"{statistics['ftle_max']:.4f}] 1/s, lowest at (x, z) = ({statistics['ftle_min_x']:.3f}, "
-        f"{statistics['ftle_min_z']:.3f}) m, {100 * statistics['fraction_negative']:.0f} % negative"
-    )
-    print(f"wrote {out}/summary.json, {figure.name} and {vtu.name}")
-    return 0

@@ -9,10 +9,11 @@ from popbal.closures import DEFAULT_DRAG_RATE
 from popbal.commands.common import (
     add_field_arguments,
     add_ratio_argument,
+    folder_metadata,
     load_kinematics,
 )
 from popbal.io.intruder_outputs import write_intruder_outputs
-from popbal.io.metadata import run_metadata
+from popbal.io.run_folder import run_folder
 from popbal.lagrangian.markers import SCHEMES, lagrangian_intruder
 from popbal.operator.transport import IntruderTransport
 
@@ -38,41 +39,42 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="correlation time, s (default 1e-3; for paper it sets dt = 2·tau)",
     )
     parser.add_argument("--out", type=Path, default=Path("popbal-lagrangian"), help="output directory (default %(default)s)")
-    parser.set_defaults(run=run)
+    parser.set_defaults(run=run, task="lagrangian")
 
 
 def run(args: argparse.Namespace) -> int:
-    field = load_kinematics(args)
-    transport = IntruderTransport(field)
-    runs = [
-        lagrangian_intruder(
-            field, ratio, n_markers=args.markers, t_end=args.t_end, dt=args.dt, scheme=args.scheme,
-            seed=args.seed, c=args.c, tau=args.tau, progress=True,
+    with run_folder(args.out) as folder:
+        field = load_kinematics(args)
+        transport = IntruderTransport(field)
+        runs = [
+            lagrangian_intruder(
+                field, ratio, n_markers=args.markers, t_end=args.t_end, dt=args.dt, scheme=args.scheme,
+                seed=args.seed, c=args.c, tau=args.tau, progress=True,
+            )
+            for ratio in args.ratio
+        ]
+        configuration = {
+            "command": "lagrangian", "scheme": args.scheme, "n_markers": args.markers, "t_end": args.t_end,
+            "dt": runs[0].dt, "seed": args.seed, "c": args.c, "tau": runs[0].params.tau,
+            "matched_closure": runs[0].params.closure, "size_ratios": list(args.ratio),
+        }
+        summary = write_intruder_outputs(
+            folder.path,
+            field,
+            args.ratio,
+            [run.histogram() for run in runs],
+            [transport.cell_drift(run.size_ratio, run.params) for run in runs],
+            [
+                {
+                    "n_markers": run.n_markers, "n_steps": run.info["n_steps"], "solve_time_s": run.info["wall_time"],
+                    "marker_steps_per_second": run.info["marker_steps_per_second"],
+                }
+                for run in runs
+            ],
+            folder_metadata(folder, configuration, field),
+            title=f"{args.scheme} markers after {args.t_end:g} s",
+            stem="lagrangian",
         )
-        for ratio in args.ratio
-    ]
-    configuration = {
-        "command": "lagrangian", "scheme": args.scheme, "n_markers": args.markers, "t_end": args.t_end,
-        "dt": runs[0].dt, "seed": args.seed, "c": args.c, "tau": runs[0].params.tau,
-        "matched_closure": runs[0].params.closure, "size_ratios": list(args.ratio),
-    }
-    summary = write_intruder_outputs(
-        args.out,
-        field,
-        args.ratio,
-        [run.histogram() for run in runs],
-        [transport.cell_drift(run.size_ratio, run.params) for run in runs],
-        [
-            {
-                "n_markers": run.n_markers, "n_steps": run.info["n_steps"], "solve_time_s": run.info["wall_time"],
-                "marker_steps_per_second": run.info["marker_steps_per_second"],
-            }
-            for run in runs
-        ],
-        run_metadata(configuration, field.metadata),
-        title=f"{args.scheme} markers after {args.t_end:g} s",
-        stem="lagrangian",
-    )
     for entry in summary["sizes"]:
         print(
             f"s/s̄ = {entry['size_ratio']:<4g} peak at (x, z) = ({entry['peak_x']:.3f}, {entry['peak_z']:.3f}) m, "

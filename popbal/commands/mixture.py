@@ -6,8 +6,8 @@ import argparse
 from pathlib import Path
 
 from popbal.closures import DEFAULT_CORRELATION_TIME, DEFAULT_DRAG_RATE
-from popbal.commands.common import add_field_arguments, load_kinematics, number_list
-from popbal.io.metadata import run_metadata
+from popbal.commands.common import add_field_arguments, folder_metadata, load_kinematics, number_list
+from popbal.io.run_folder import run_folder
 from popbal.mixture.exchange import DIFFUSION_OPTIONS
 from popbal.mixture.outputs import write_mixture_outputs
 from popbal.mixture.size_classes import SizeClasses, size_classes
@@ -65,7 +65,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--out", type=Path, default=Path("popbal-mixture"), help="output directory (default %(default)s)"
     )
-    parser.set_defaults(run=run)
+    parser.set_defaults(run=run, task="mixture")
 
 
 def classes_from_arguments(args: argparse.Namespace) -> SizeClasses:
@@ -85,37 +85,39 @@ def classes_from_arguments(args: argparse.Namespace) -> SizeClasses:
 
 def run(args: argparse.Namespace) -> int:
     classes = classes_from_arguments(args)
-    field = load_kinematics(args)
-    configuration = {
-        "command": "mixture",
-        "classes": classes.description,
-        "sizes": classes.sizes.tolist(),
-        "fractions": classes.fractions.tolist(),
-        "diffusion": args.diffusion,
-        "c": args.c,
-        "tau": args.tau,
-        "t_end": args.t_end,
-    }
-    if args.t_end is None:
-        result = steady_mixture(field, classes, c=args.c, tau=args.tau, diffusion=args.diffusion, progress=True)
-        solver = {"residual": result.residual, "newton_iterations": result.iterations, **result.info}
-        title = "steady state"
-    else:
-        result = evolve_mixture(
-            field,
-            classes,
-            None,
-            args.t_end,
-            dt=args.dt,
-            c=args.c,
-            tau=args.tau,
-            diffusion=args.diffusion,
-            progress=True,
-        )
-        solver = {**result.info, **result.worst_over_time()}
-        configuration["dt"] = args.dt
-        title = f"after {args.t_end:g} s"
-    summary = write_mixture_outputs(args.out, result, solver, run_metadata(configuration, field.metadata), title=title)
+    with run_folder(args.out) as folder:
+        field = load_kinematics(args, n_classes=len(classes))
+        configuration = {
+            "command": "mixture",
+            "classes": classes.description,
+            "sizes": classes.sizes.tolist(),
+            "fractions": classes.fractions.tolist(),
+            "diffusion": args.diffusion,
+            "c": args.c,
+            "tau": args.tau,
+            "t_end": args.t_end,
+        }
+        if args.t_end is None:
+            result = steady_mixture(field, classes, c=args.c, tau=args.tau, diffusion=args.diffusion, progress=True)
+            solver = {"residual": result.residual, "newton_iterations": result.iterations, **result.info}
+            title = "steady state"
+        else:
+            result = evolve_mixture(
+                field,
+                classes,
+                None,
+                args.t_end,
+                dt=args.dt,
+                c=args.c,
+                tau=args.tau,
+                diffusion=args.diffusion,
+                progress=True,
+            )
+            solver = {**result.info, **result.worst_over_time()}
+            configuration["dt"] = args.dt
+            title = f"after {args.t_end:g} s"
+        metadata = folder_metadata(folder, configuration, field)
+        summary = write_mixture_outputs(folder.path, result, solver, metadata, title=title)
     print(f"{len(classes)} classes ({classes.description}), {title}")
     for entry in summary["classes"]:
         size, fraction, error = entry["size"], entry["bed_fraction"], entry["inventory_error"]

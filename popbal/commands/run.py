@@ -15,10 +15,12 @@ from popbal.mixture.outputs import write_mixture_outputs
 from popbal.figure2 import write_figure2
 from popbal.io.intruder_outputs import size_label, write_intruder_outputs
 from popbal.io.metadata import run_metadata
+from popbal.io.run_folder import run_folder
 from popbal.io.runfile import RunFile, build_field, load_run_file
 from popbal.io.state_storage import write_states
 from popbal.io.vtk import write_grid_vtu
 from popbal.io.xdmf import write_time_series
+from popbal.memory import require_grid_memory
 from popbal.operator.transport import IntruderTransport
 from popbal.solvers.steady import steady_intruder
 from popbal.solvers.transient import evolve_intruder
@@ -129,24 +131,31 @@ def _mixture(run_file: RunFile, field: KinematicField, metadata: dict[str, Any],
 
 
 def execute(run_file: RunFile) -> dict[str, Any]:
-    """Build the field, solve, and write every output the run file asks for; returns the summary."""
-    field, report = build_field(run_file, progress=True)
-    out = run_file.output_directory
-    out.mkdir(parents=True, exist_ok=True)
-    configuration = {"command": "run", "run_file": str(run_file.path), **run_file.configuration}
-    metadata = run_metadata(configuration, field.metadata)
-    if report is not None:
-        write_grid_vtu(out / "piv_ensemble.vtu", field.grid, report.cell_data(), metadata=metadata)
-    if run_file.output.figure2:
-        write_figure2(field, out, metadata=metadata)
-    solve = _intruders if run_file.intruder is not None else _mixture
-    summary = solve(run_file, field, metadata, out)
-    if run_file.output.render:
-        from popbal.render import render_file
+    """Build the field, solve, and write every output the run file asks for; returns the summary.
 
-        vtk_files = [entry["vtk"] for entry in summary.get("sizes", [])] or [summary["mixture"]["vtk"]]
-        for name in vtk_files:
-            render_file(out / name, (out / name).with_suffix(".png"))
+    The outputs appear in the run file's output folder only once all are written
+    (see :func:`popbal.io.run_folder.run_folder`).
+    """
+    with run_folder(run_file.output_directory) as folder:
+        field, report = build_field(run_file, progress=True)
+        task = "mixture" if run_file.intruder is None else run_file.intruder.solver
+        n_classes = 1 if run_file.mixture is None else len(run_file.mixture.sizes)
+        require_grid_memory(field.shape, task, n_classes=n_classes)
+        out = folder.path
+        configuration = {"command": "run", "run_file": str(run_file.path), **run_file.configuration}
+        metadata = {**run_metadata(configuration, field.metadata), "run_id": folder.run_id}
+        if report is not None:
+            write_grid_vtu(out / "piv_ensemble.vtu", field.grid, report.cell_data(), metadata=metadata)
+        if run_file.output.figure2:
+            write_figure2(field, out, metadata=metadata)
+        solve = _intruders if run_file.intruder is not None else _mixture
+        summary = solve(run_file, field, metadata, out)
+        if run_file.output.render:
+            from popbal.render import render_file
+
+            vtk_files = [entry["vtk"] for entry in summary.get("sizes", [])] or [summary["files"]["vtk"]]
+            for name in vtk_files:
+                render_file(out / name, (out / name).with_suffix(".png"))
     return summary
 
 

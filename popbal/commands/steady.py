@@ -9,11 +9,12 @@ from popbal.commands.common import (
     add_field_arguments,
     add_model_arguments,
     add_ratio_argument,
+    folder_metadata,
     load_kinematics,
     model_configuration,
 )
 from popbal.io.intruder_outputs import write_intruder_outputs
-from popbal.io.metadata import run_metadata
+from popbal.io.run_folder import run_folder
 from popbal.operator.transport import IntruderTransport
 from popbal.solvers.steady import steady_intruder
 
@@ -24,27 +25,26 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_field_arguments(parser)
     add_model_arguments(parser)
     parser.add_argument("--out", type=Path, default=Path("popbal-steady"), help="output directory (default %(default)s)")
-    parser.set_defaults(run=run)
+    parser.set_defaults(run=run, task="steady")
 
 
 def run(args: argparse.Namespace) -> int:
-    field = load_kinematics(args)
-    result = steady_intruder(field, args.ratio, c=args.c, tau=args.tau, closure=args.closure)
-    transport = IntruderTransport(field)
-    summary = write_intruder_outputs(
-        args.out,
-        field,
-        result.size_ratios,
-        [result.select(k) for k in range(result.size_ratios.size)],
-        [transport.cell_drift(r, result.params) for r in result.size_ratios],
-        [
-            {"residual": float(res), "solve_time_s": float(t)}
-            for res, t in zip(result.residual, result.solve_time)
-        ],
-        run_metadata({"command": "steady", "size_ratios": list(args.ratio), **model_configuration(args)}, field.metadata),
-        title="steady state",
-        stem="steady",
-    )
+    with run_folder(args.out) as folder:
+        field = load_kinematics(args)
+        result = steady_intruder(field, args.ratio, c=args.c, tau=args.tau, closure=args.closure)
+        transport = IntruderTransport(field)
+        configuration = {"command": "steady", "size_ratios": list(args.ratio), **model_configuration(args)}
+        summary = write_intruder_outputs(
+            folder.path,
+            field,
+            result.size_ratios,
+            [result.select(k) for k in range(result.size_ratios.size)],
+            [transport.cell_drift(r, result.params) for r in result.size_ratios],
+            [{"residual": float(res), "solve_time_s": float(t)} for res, t in zip(result.residual, result.solve_time)],
+            folder_metadata(folder, configuration, field),
+            title="steady state",
+            stem="steady",
+        )
     for entry in summary["sizes"]:
         print(
             f"s/s̄ = {entry['size_ratio']:<4g} peak at (x, z) = ({entry['peak_x']:.3f}, {entry['peak_z']:.3f}) m, "

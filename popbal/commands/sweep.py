@@ -9,6 +9,7 @@ import numpy as np
 
 from popbal.closures import CLOSURES, DEFAULT_CORRELATION_TIME, DEFAULT_DRAG_RATE
 from popbal.commands.common import add_field_arguments, add_ratio_argument, load_kinematics, positive_list
+from popbal.sweep.connection import DEFAULT_CONNECT_TIMEOUT
 
 
 def value_list(text: str) -> list[float]:
@@ -41,18 +42,24 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--scheduler", metavar="ADDRESS", help="run on the Dask scheduler at ADDRESS (default: a new LocalCluster)"
     )
+    parser.add_argument(
+        "--scheduler-timeout", type=float, default=DEFAULT_CONNECT_TIMEOUT, metavar="SECONDS",
+        help="time the scheduler has to accept the connection and answer (default %(default)s s)",
+    )
     parser.add_argument("--workers", type=int, default=2, help="workers of the LocalCluster (default %(default)s)")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     parser.add_argument(
         "--out", type=Path, default=Path("popbal-sweep"),
         help="output directory: sweep.nc and the per-point files in sweep-points/ (default %(default)s)",
     )
-    parser.set_defaults(run=run)
+    parser.set_defaults(run=run, task="steady")
 
 
 def run(args: argparse.Namespace) -> int:
+    from popbal.io.run_folder import require_writable_folder
     from popbal.sweep.sweep import run_sweep
 
+    require_writable_folder(args.out)
     result = run_sweep(
         load_kinematics(args),
         args.ratio,
@@ -61,6 +68,7 @@ def run(args: argparse.Namespace) -> int:
         args.out / "sweep.nc",
         closure=args.closure,
         scheduler=args.scheduler,
+        connect_timeout=args.scheduler_timeout,
         n_workers=args.workers,
         progress=not args.no_progress,
     )

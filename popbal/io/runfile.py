@@ -325,6 +325,11 @@ def load_run_file(path: str | os.PathLike) -> RunFile:
         raise FileNotFoundError(f"no run file at {path}")
     try:
         table = tomllib.loads(path.read_text(encoding="utf-8"))
+    except UnicodeDecodeError as error:
+        raise RunFileError(
+            f"{path}: not a text file (byte {error.start} is not UTF-8); expected a TOML run file "
+            "such as the example in popbal.io.runfile"
+        ) from None
     except tomllib.TOMLDecodeError as error:
         raise RunFileError(f"{path}: not valid TOML: {error}") from None
     sections = {
