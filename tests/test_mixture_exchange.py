@@ -8,9 +8,8 @@ import pytest
 from popbal import perpetual_avalanche
 from popbal.closures import diffusivity, segregation_velocity
 from popbal.mixture.exchange import MixtureExchange
-from popbal.mixture.fitting import bernoulli_derivative, fitted_coefficients
 from popbal.mixture.geometry import MixtureGeometry
-from popbal.operator.scharfetter_gummel import bernoulli, face_coefficients
+from popbal.operator.scharfetter_gummel import bernoulli, bernoulli_derivative, face_coefficients, fitted_coefficients
 
 C, TAU = 22.0, 1e-3
 

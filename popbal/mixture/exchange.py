@@ -48,7 +48,7 @@ from typing import Literal, get_args
 
 import numpy as np
 
-from popbal.mixture.fitting import FittedCoefficients, fitted_coefficients
+from popbal.operator.scharfetter_gummel import FittedCoefficients, fitted_coefficients
 from popbal.mixture.geometry import MixtureGeometry
 
 #: ``class``: D_k = f_k τ p_k (MODEL.md §4); ``common``: D = τ p_k for every class.

@@ -6,48 +6,13 @@ The same discretisation as :class:`popbal.mixture.exchange.MixtureExchange`
 
 from __future__ import annotations
 
-import math
-
 import numba
 import numpy as np
 
 from popbal.mixture.exchange import MAX_DRIFT_ITERATIONS
+from popbal.operator.scharfetter_gummel import fitted_face
 
 _EPS = float(np.finfo(float).eps)
-
-
-@numba.njit(cache=True)
-def _bernoulli(x: float) -> float:  # pragma: no cover - compiled
-    """``x / (e^x − 1)`` (as :func:`popbal.operator.scharfetter_gummel.bernoulli`)."""
-    if abs(x) < 1e-5:
-        return 1.0 - x / 2.0 + x * x / 12.0
-    if x < 0.0:
-        return x / math.expm1(x)
-    return x * math.exp(-x) / -math.expm1(-x)
-
-
-@numba.njit(cache=True)
-def _bernoulli_slope(x: float) -> float:  # pragma: no cover - compiled
-    """``B'(x)`` (as :func:`popbal.mixture.fitting.bernoulli_derivative`)."""
-    if abs(x) < 1e-2:
-        x2 = x * x
-        return -0.5 + x * (1.0 / 6.0 - x2 * (1.0 / 180.0 - x2 / 5040.0))
-    value = _bernoulli(x)
-    return value * (1.0 - value - x) / x
-
-
-@numba.njit(cache=True)
-def _fit(velocity: float, diffusivity: float, spacing: float) -> tuple[float, float, float]:  # pragma: no cover
-    """Coefficients ``a``, ``b`` (m/s) and ``∂a/∂v`` of one exponentially fitted face flux."""
-    if diffusivity > 0.0:
-        x = velocity * spacing / diffusivity
-        scale = diffusivity / spacing
-        return scale * _bernoulli(-x), scale * _bernoulli(x), 1.0 + _bernoulli_slope(x)
-    if velocity > 0.0:
-        return velocity, 0.0, 1.0
-    if velocity < 0.0:
-        return 0.0, -velocity, 0.0
-    return 0.0, 0.0, 0.5
 
 
 @numba.njit(cache=True)
@@ -114,7 +79,7 @@ def mixture_rate(
             slope = 0.0
             scale = abs(total)
             for k in range(n_classes):
-                a, b, da = _fit(base[k] + drift, diff[k], h)
+                a, b, da, _ = fitted_face(base[k] + drift, diff[k], h)
                 excess += a * phi[k, lo] - b * phi[k, up]
                 slope += da * phi[k, lo] - (da - 1.0) * phi[k, up]
                 scale += a * phi[k, lo] + b * phi[k, up]
@@ -132,7 +97,7 @@ def mixture_rate(
         if not converged:
             raise FloatingPointError("the common drift of a face did not converge")
         for k in range(n_classes):
-            a, b, _ = _fit(base[k] + drift, diff[k], h)
+            a, b, _, _ = fitted_face(base[k] + drift, diff[k], h)
             flow = length[f] * (a * phi[k, lo] - b * phi[k, up])
             out[k, lo] -= flow / area[lo]
             out[k, up] += flow / area[up]
