@@ -10,6 +10,7 @@ from importlib.metadata import PackageNotFoundError, version
 
 from popbal.closures import (
     HarmonicScaling,
+    KineticStressSegregation,
     PowerLawScaling,
     SegregationParameters,
     StressScaling,
@@ -42,7 +43,16 @@ from popbal.mixture import (
 from popbal.operator import IntruderTransport
 from popbal.piv import ImageTransform, PIVReport, field_from_piv
 from popbal.sweep import SweepResult, run_sweep
-from popbal.solvers import IllConditionedSteadyState, IntruderDensity, IntruderEvolution, IntruderPDE, evolve_intruder, steady_intruder
+from popbal.solvers import (
+    AccuracyNotReached,
+    ErrorEstimate,
+    IllConditionedSteadyState,
+    IntruderDensity,
+    IntruderEvolution,
+    IntruderPDE,
+    evolve_intruder,
+    steady_intruder,
+)
 
 try:
     __version__ = version("popbal")
@@ -50,6 +60,8 @@ except PackageNotFoundError:  # running from a source tree that is not installed
     __version__ = "0.0.0+unknown"
 
 __all__ = [
+    "AccuracyNotReached",
+    "ErrorEstimate",
     "IllConditionedSteadyState",
     "DEMCell",
     "IntruderSet",
@@ -75,6 +87,7 @@ __all__ = [
     "load_observations",
     "run_sweep",
     "HarmonicScaling",
+    "KineticStressSegregation",
     "ImageTransform",
     "IntruderDensity",
     "IntruderEvolution",

@@ -1,11 +1,14 @@
 r"""Closures of the segregation theory: kinetic-stress scaling, segregation velocity, diffusivity.
 
 .. math::
-    \hat u = -\frac{1 - f}{c}\, \nabla\cdot K, \qquad
+    \hat u = \mp\frac{1 - f}{c}\, \nabla\cdot K, \qquad
     D = f\, \tau\, \frac{\operatorname{tr} K}{2}, \qquad
     f = \frac{\bar s_H}{s}
 
-(MODEL.md §§2–3; the paper's eq. 2.7 with popbal's compression-positive K).
+(MODEL.md §§2–3). The sign is a choice of :class:`KineticStressSegregation`:
+``towards="lower"`` (the default, popbal's reading, after the first author's later
+code: large grains move down the kinetic-pressure gradient) or ``towards="higher"``
+(the paper's eq. 2.7 read literally with its compression-positive σ_k).
 """
 
 from __future__ import annotations
@@ -52,6 +55,45 @@ class PowerLawScaling:
         return (harmonic_mean_size / size) ** self.exponent
 
 
+#: Where grains larger than the mean (f < 1) go along ∇·K.
+Direction = Literal["lower", "higher"]
+DIRECTIONS: tuple[str, ...] = get_args(Direction)
+
+
+@dataclass(frozen=True)
+class KineticStressSegregation:
+    """Segregation velocity driven by the kinetic stress: ``û = ∓(1 − f) ∇·K / c``.
+
+    Parameters
+    ----------
+    towards : {"lower", "higher"}
+        Where large grains (f < 1) go: ``"lower"`` kinetic stress (``û = −(1 − f)∇·K/c``,
+        popbal's default and today's results) or ``"higher"`` (``û = +(1 − f)∇·K/c``, the
+        paper's text taken literally). The DEM measurements of ``validation/dem`` bear on
+        which holds; both stay available by name.
+
+    Examples
+    --------
+    >>> float(KineticStressSegregation().velocity(1.0, 0.5, 2.0)), float(KineticStressSegregation("higher").velocity(1.0, 0.5, 2.0))
+    (-0.25, 0.25)
+    """
+
+    towards: Direction = "lower"
+
+    def __post_init__(self) -> None:
+        require_choice("towards", self.towards, DIRECTIONS)
+
+    @property
+    def name(self) -> str:
+        """Label for run records: ``kinetic_stress_towards_<direction>``."""
+        return f"kinetic_stress_towards_{self.towards}"
+
+    def velocity(self, kinetic_stress_divergence: np.ndarray | float, fraction: np.ndarray | float, c: float) -> np.ndarray:
+        """``û`` (m/s) from ``∇·K`` (m/s², any component), f and the drag rate c (1/s)."""
+        sign = -1.0 if self.towards == "lower" else 1.0
+        return sign * (1.0 - np.asarray(fraction)) * np.asarray(kinetic_stress_divergence) / c
+
+
 @dataclass(frozen=True)
 class SegregationParameters:
     """Parameters shared by every solver.
@@ -66,12 +108,15 @@ class SegregationParameters:
         Form of the diffusion term (MODEL.md §3).
     scaling : StressScaling
         The kinetic-stress fraction f.
+    segregation : KineticStressSegregation
+        Form and sign of the segregation velocity.
     """
 
     c: float = DEFAULT_DRAG_RATE
     tau: float = DEFAULT_CORRELATION_TIME
     closure: Closure = "fick"
     scaling: StressScaling = HarmonicScaling()
+    segregation: KineticStressSegregation = KineticStressSegregation()
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "c", require_positive("c (drag rate)", self.c))
@@ -79,6 +124,8 @@ class SegregationParameters:
         require_choice("closure", self.closure, CLOSURES)
         if not callable(self.scaling):
             raise TypeError(f"scaling must be callable f(size, harmonic_mean_size), got {self.scaling!r}")
+        if not isinstance(self.segregation, KineticStressSegregation):
+            raise TypeError(f"segregation must be a KineticStressSegregation, got {self.segregation!r}")
 
     def intruder_fraction(self, size_ratio: float) -> float:
         """f of one intruder of size ``size_ratio · s̄`` in a bed of size s̄ (s̄_H = s̄)."""
@@ -90,7 +137,7 @@ class SegregationParameters:
 
 
 def segregation_velocity(kinetic_stress_divergence: np.ndarray, fraction: np.ndarray | float, c: float) -> np.ndarray:
-    """Segregation velocity ``û = −(1 − f) ∇·K / c``, m/s.
+    """Segregation velocity of the default closure, ``û = −(1 − f) ∇·K / c`` (towards lower K), m/s.
 
     Parameters
     ----------
@@ -101,7 +148,7 @@ def segregation_velocity(kinetic_stress_divergence: np.ndarray, fraction: np.nda
     c : float
         Drag rate, 1/s.
     """
-    return -(1.0 - fraction) * kinetic_stress_divergence / c
+    return KineticStressSegregation().velocity(kinetic_stress_divergence, fraction, c)
 
 
 def diffusivity(kinetic_pressure: np.ndarray, fraction: np.ndarray | float, tau: float) -> np.ndarray:

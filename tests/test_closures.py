@@ -5,8 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from analytic import column_field
 from popbal import (
     HarmonicScaling,
+    KineticStressSegregation,
     PowerLawScaling,
     SegregationParameters,
     diffusivity,
@@ -62,3 +64,22 @@ def test_size_ratio_given_as_text_is_a_type_error() -> None:
 def test_steady_intruder_rejects_non_fields() -> None:
     with pytest.raises(TypeError, match="field must be a popbal.KinematicField"):
         steady_intruder(np.zeros((4, 4)), 2.0)
+
+
+@pytest.mark.parametrize("towards, large_go_up", [("lower", True), ("higher", False)])
+def test_segregation_direction_is_explicit(towards: str, large_go_up: bool) -> None:
+    """MODEL.md §2: in a column whose kinetic pressure falls with height, the default sends
+    large grains up (towards lower K); the literal reading sends them down."""
+    field = column_field(lambda z: 5e-3 * np.exp(-z / 0.04), 40)
+    closure = KineticStressSegregation(towards)
+    density = steady_intruder(field, 3.0, tau=0.02, segregation=closure, resolution="field", estimate_error=False).density[0]
+    centroid = float(np.sum(density * field.z) / np.sum(density))
+    assert (centroid > 0.05) == large_go_up
+    assert closure.name == f"kinetic_stress_towards_{towards}"
+
+
+def test_unknown_segregation_direction_is_named() -> None:
+    with pytest.raises(ValueError, match="unknown towards 'up'; choose one of 'lower', 'higher'"):
+        KineticStressSegregation("up")
+    with pytest.raises(TypeError, match="segregation must be a KineticStressSegregation"):
+        SegregationParameters(segregation="higher")

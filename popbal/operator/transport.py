@@ -8,7 +8,7 @@ from functools import cached_property
 import numpy as np
 import scipy.sparse as sp
 
-from popbal.closures import SegregationParameters, diffusivity, segregation_velocity
+from popbal.closures import SegregationParameters, diffusivity
 from popbal.fields.differences import face_interpolate
 from popbal.fields.kinematic import KinematicField
 from popbal.operator.schemes import ExponentialFitting, FaceData, FaceScheme
@@ -109,7 +109,7 @@ class IntruderTransport:
         """Intruder drift ``ū + û`` normal to each open face, m/s."""
         fraction = params.intruder_fraction(size_ratio)
         data = self._face_data
-        return data["bulk"] + segregation_velocity(data["divergence"], fraction, params.c)
+        return data["bulk"] + params.segregation.velocity(data["divergence"], fraction, params.c)
 
     def rates(
         self, size_ratio: float, params: SegregationParameters, scheme: FaceScheme | None = None

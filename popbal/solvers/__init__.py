@@ -1,5 +1,7 @@
 """Solvers: direct steady state, implicit transient, and the py-pde equation."""
 
+from popbal.solvers.accuracy import DensityMoments, ErrorEstimate
+from popbal.solvers.adaptive import AccuracyNotReached
 from popbal.solvers.pypde import IntruderPDE
 from popbal.solvers.results import IntruderDensity
 from popbal.solvers.stationary import IllConditionedSteadyState, stationary_distribution
@@ -7,6 +9,9 @@ from popbal.solvers.steady import steady_intruder
 from popbal.solvers.transient import IntruderEvolution, evolve_intruder
 
 __all__ = [
+    "AccuracyNotReached",
+    "DensityMoments",
+    "ErrorEstimate",
     "IllConditionedSteadyState",
     "IntruderDensity",
     "IntruderEvolution",

@@ -7,7 +7,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from popbal.checks import require_positive
-from popbal.closures import HarmonicScaling, SegregationParameters, StressScaling
+from popbal.closures import HarmonicScaling, KineticStressSegregation, SegregationParameters, StressScaling
 from popbal.fields.kinematic import KinematicField
 
 
@@ -21,10 +21,20 @@ def size_ratio_array(size_ratio: float | Sequence[float] | np.ndarray) -> tuple[
 
 
 def segregation_parameters(
-    c: float, tau: float, closure: str, scaling: StressScaling | None
+    c: float,
+    tau: float,
+    closure: str,
+    scaling: StressScaling | None,
+    segregation: KineticStressSegregation | None = None,
 ) -> SegregationParameters:
-    """Validated parameters (c > 0, τ > 0, known closure, callable scaling)."""
-    return SegregationParameters(c=c, tau=tau, closure=closure, scaling=scaling or HarmonicScaling())  # type: ignore[arg-type]
+    """Validated parameters (c > 0, τ > 0, known closure, callable scaling, segregation closure)."""
+    return SegregationParameters(
+        c=c,
+        tau=tau,
+        closure=closure,  # type: ignore[arg-type]
+        scaling=scaling or HarmonicScaling(),
+        segregation=segregation or KineticStressSegregation(),
+    )
 
 
 def require_field(field: KinematicField) -> KinematicField:

@@ -9,7 +9,7 @@ from typing import Literal, get_args
 
 import numpy as np
 
-from popbal.closures import DEFAULT_CORRELATION_TIME, DEFAULT_DRAG_RATE, Closure, StressScaling
+from popbal.closures import DEFAULT_CORRELATION_TIME, DEFAULT_DRAG_RATE, Closure, KineticStressSegregation, StressScaling
 from popbal.fields.kinematic import KinematicField
 from popbal.operator.transport import IntruderTransport
 from popbal.checks import require_choice, require_positive
@@ -41,6 +41,7 @@ def steady_intruder(
     closure: Closure = "fick",
     *,
     scaling: StressScaling | None = None,
+    segregation: KineticStressSegregation | None = None,
     solver: Solver = "auto",
     resolution: Resolution = "auto",
     scheme: Scheme = "corrected",
@@ -69,6 +70,9 @@ def steady_intruder(
         Diffusion closure (MODEL.md §3).
     scaling : StressScaling, optional
         Kinetic-stress fraction f(s, s̄_H); the paper's s̄_H/s by default.
+    segregation : KineticStressSegregation, optional
+        Sign convention of the segregation velocity; ``KineticStressSegregation("lower")``
+        (large grains towards lower kinetic stress) by default.
     solver : {"auto", "superlu", "pardiso", "iterative"}
         ``superlu``: direct sparse LU (non-negative results). ``pardiso``: the optional
         pypardiso package. ``iterative``: aggregation cascade with ILU-GMRES, for grids
@@ -109,7 +113,7 @@ def steady_intruder(
     """
     field = require_field(field)
     ratios, scalar = size_ratio_array(size_ratio)
-    params = segregation_parameters(c, tau, closure, scaling)
+    params = segregation_parameters(c, tau, closure, scaling, segregation)
     require_choice("resolution", resolution, RESOLUTIONS)
     require_choice("scheme", scheme, tuple(SCHEME_ORDERS))
     accuracy = require_positive("accuracy", accuracy)
