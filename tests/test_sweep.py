@@ -17,7 +17,9 @@ from popbal import perpetual_avalanche, steady_intruder  # noqa: E402
 from popbal.cli import main  # noqa: E402
 from popbal.commands import sweep as sweep_command  # noqa: E402
 from popbal.commands.sweep import value_list  # noqa: E402
+from popbal.io.run_folder import RunInterrupted  # noqa: E402
 from popbal.sweep import run_sweep  # noqa: E402
+from popbal.sweep.points import DamagedPointFile  # noqa: E402
 
 RATIOS = (3.4, 1.6)
 C_VALUES = (10.0, 22.0)
@@ -97,13 +99,30 @@ def test_interrupted_sweep_keeps_finished_points(field, client, tmp_path, monkey
         stored.append(write_point(path, values))
 
     monkeypatch.setattr(sweep_module, "write_point", write_then_interrupt)
-    with pytest.raises(KeyboardInterrupt):
+    with pytest.raises(RunInterrupted, match=f"kept 3 of 8 points in {tmp_path / 's-points'}; run the same sweep"):
         run_sweep(field, RATIOS, C_VALUES, TAU_VALUES, tmp_path / "s.nc", client=client, progress=False)
     monkeypatch.undo()
     assert not (tmp_path / "s.nc").exists() and len(list((tmp_path / "s-points").glob("*.npz"))) == 3
     resumed = run_sweep(field, RATIOS, C_VALUES, TAU_VALUES, tmp_path / "s.nc", client=client, progress=False)
     assert (resumed.computed, resumed.reused) == (5, 3)
     assert_matches_serial_solves(resumed.dataset, field)
+
+
+@pytest.mark.parametrize("damage", ["empty", "truncated", "wrong grid"])
+def test_damaged_point_file_is_named_then_recomputed(damage, field, client, tmp_path) -> None:
+    out, work = tmp_path / "sweep.nc", tmp_path / "points"
+    first = run_sweep(field, RATIOS, C_VALUES[:1], TAU_VALUES[:1], out, work_dir=work, client=client, progress=False)
+    damaged = sorted(work.glob("point-*.npz"))[0]
+    if damage == "empty":
+        damaged.write_bytes(b"")
+    elif damage == "truncated":
+        damaged.write_bytes(damaged.read_bytes()[:200])
+    else:
+        np.savez(damaged, density=np.ones((3, 3)), residual=0.0, solve_time=0.0, peak_x=0.0, peak_z=0.0)
+    with pytest.warns(DamagedPointFile, match=f"sweep point file {damaged} is damaged .*; recomputing it"):
+        again = run_sweep(field, RATIOS, C_VALUES[:1], TAU_VALUES[:1], out, work_dir=work, client=client, progress=False)
+    assert (again.computed, again.reused) == (1, 1)
+    assert again.dataset["density"].equals(first.dataset["density"])
 
 
 def test_several_fields_share_one_dataset(field, client, tmp_path) -> None:
