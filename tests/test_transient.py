@@ -48,16 +48,21 @@ def test_pypde_numba_rate_matches_numpy_reference(small_field) -> None:
 
 
 def test_pypde_path_agrees_with_implicit_path(small_field) -> None:
-    """Adaptive explicit Runge–Kutta in py-pde versus backward Euler at Δt and Δt/2.
+    """py-pde's explicit Euler at Δt/4 versus backward Euler at Δt and Δt/2.
 
     Backward Euler is first order, so its error at Δt is about twice the difference
-    between the Δt and Δt/2 runs; the py-pde result must lie within that estimate.
+    between the Δt and Δt/2 runs; explicit Euler at Δt/4 errs by about half the Δt/2
+    run's error, the other way, so the py-pde result must lie within that estimate
+    of the Δt/2 run. (Explicit Euler compiles in about a second; py-pde's adaptive
+    Runge–Kutta stepper took 12–25 s to compile.)
     """
     t_end, dt = 10.0, 0.01
     eq = IntruderPDE(small_field, 3.4)
+    assert dt / 4 < eq.max_stable_dt  # 0.0025 s against 0.05 s: stable and non-negative
     storage = pde.MemoryStorage()
     final = eq.solve(
-        eq.initial_state(), t_range=t_end, dt=0.2 * eq.max_stable_dt, solver="runge-kutta", adaptive=True, tolerance=1e-8, tracker=[storage.tracker(interrupts=5.0)], backend="numba",
+        eq.initial_state(), t_range=t_end, dt=dt / 4, solver="euler", tracker=[storage.tracker(interrupts=5.0)],
+        backend="numba",
     )
     coarse = evolve_intruder(small_field, 3.4, t_end, dt=dt, n_snapshots=2).density
     fine = evolve_intruder(small_field, 3.4, t_end, dt=dt / 2, n_snapshots=2).density
