@@ -177,7 +177,8 @@ def test_intruder_histogram_counts_cells_and_moves_positions_above_the_bed():
     np.testing.assert_array_equal(histogram.counts, expected)
     assert histogram.moved_to_bed == 1 and histogram.outside_grid == 1
     assert histogram.halves.sum() == 5 and histogram.halves[0].sum() == 3
-    assert 0 <= histogram.halves_l1() <= 2
+    # halves' probabilities: (1/3 at (0,0), (1,1), (3,1)) and (1/2 at (0,0), (3,0)): L1 = 1/6 + 1/3 + 1/3 + 1/2
+    assert histogram.halves_l1() == pytest.approx(4 / 3, rel=1e-15)
 
 
 def test_intruder_velocity_of_uniform_motion():

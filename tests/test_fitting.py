@@ -54,7 +54,12 @@ def test_distances_of_equal_scaled_and_disjoint_histograms(field, rng) -> None:
     assert l1_distance(field.grid, left, right) == pytest.approx(2.0)
     assert hellinger_distance(field.grid, left, right) == pytest.approx(1.0)
     assert kl_divergence(field.grid, left, right) > 700  # ln(1 / smallest normal float): large but finite
-    assert kl_divergence(field.grid, counts, density) > 0
+    observed = counts[field.mask] / counts[field.mask].sum()
+    model = (density * field.grid.cell_area)[field.mask] / field.grid.integrate(density)
+    seen = observed > 0  # 0 ln 0 = 0
+    expected_kl = np.sum(observed[seen] * np.log(observed[seen] / model[seen]))
+    assert kl_divergence(field.grid, counts, density) == pytest.approx(expected_kl, rel=1e-12)  # sums of ~200 terms
+    assert expected_kl > 1e-3  # counts drawn at c = 15 against the model at c = 22: a real difference
     stacked = hellinger_distance(field.grid, np.stack([left, counts], -1), np.stack([right, density], -1))
     assert stacked.shape == (2,) and stacked[0] == pytest.approx(1.0)
 

@@ -12,11 +12,12 @@ from popbal.commands import mixture
 from popbal.io import read_grid_vtu
 
 
-@pytest.fixture(autouse=True)
-def _mixture_command(monkeypatch: pytest.MonkeyPatch) -> None:
-    """Register ``popbal mixture`` for these tests if the command list does not have it yet."""
-    if mixture not in popbal.cli.COMMANDS:
-        monkeypatch.setattr(popbal.cli, "COMMANDS", (*popbal.cli.COMMANDS, mixture))
+def test_mixture_is_a_command_of_popbal(capsys) -> None:
+    with pytest.raises(SystemExit):
+        popbal.cli.main(["--help"])
+    assert "mixture" in capsys.readouterr().out
+    args = popbal.cli.build_parser().parse_args(["mixture", "--sizes", "1,2", "--fractions", "0.5,0.5"])
+    assert args.run is mixture.run and args.sizes == [1.0, 2.0]
 
 
 def test_steady_mixture_writes_maps_vtk_and_summary(tmp_path, capsys) -> None:

@@ -10,16 +10,18 @@ from PIL import Image
 
 import popbal
 import popbal.cli
-from popbal.commands import COMMANDS, figure2, run, show
+from popbal.commands import figure2, run, show
 from popbal.figure2 import shear_rate_magnitude, write_figure2
 from popbal.io import save_field, write_grid_vtu
 from popbal.render import panel_arrays, render_file
 
 
 @pytest.fixture
-def cli(monkeypatch):
-    """``popbal.cli.main`` with the new commands registered (until they are in COMMANDS)."""
-    monkeypatch.setattr(popbal.cli, "COMMANDS", tuple(dict.fromkeys(COMMANDS + (run, show, figure2))))
+def cli():
+    """``popbal.cli.main``, after checking that its parser dispatches the commands these tests run."""
+    parser = popbal.cli.build_parser()
+    for argv, module in ((["figure2"], figure2), (["run", "x.toml"], run), (["show", "x.vtu"], show)):
+        assert parser.parse_args(argv).run is module.run
     return popbal.cli.main
 
 

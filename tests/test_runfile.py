@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import popbal.cli
-from popbal.commands import COMMANDS, figure2, run, show
+from popbal.commands import figure2, run, show
 from popbal.io.runfile import RunFileError, build_field, load_run_file
 from popbal.io.state_storage import read_states
 from popbal.io.vtk import read_vtu_metadata
@@ -37,9 +37,11 @@ directory = "out"
 
 
 @pytest.fixture
-def cli(monkeypatch):
-    """``popbal.cli.main`` with this module's commands registered (until they are in COMMANDS)."""
-    monkeypatch.setattr(popbal.cli, "COMMANDS", tuple(dict.fromkeys(COMMANDS + (run, show, figure2))))
+def cli():
+    """``popbal.cli.main``, after checking that its parser dispatches the commands these tests run."""
+    parser = popbal.cli.build_parser()
+    for argv, module in ((["figure2"], figure2), (["run", "x.toml"], run), (["show", "x.vtu"], show)):
+        assert parser.parse_args(argv).run is module.run
     return popbal.cli.main
 
 

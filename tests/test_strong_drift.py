@@ -7,6 +7,8 @@ import pytest
 from analytic import column_field
 
 from popbal import fit_drag_rate, steady_intruder
+from popbal.cli import main
+from popbal.io import save_field
 from popbal.solvers.stationary import IllConditionedSteadyState
 
 
@@ -16,11 +18,20 @@ def strong_gradient_column():
 
 def test_underflowing_fluxes_raise_a_clear_error():
     field = strong_gradient_column()
-    with pytest.raises(IllConditionedSteadyState, match="Péclet number") as caught:
+    with pytest.raises(IllConditionedSteadyState, match="Péclet number .* raise tau, raise c"):
         steady_intruder(field, 4.0, c=1e-3, tau=1e-4)
-    assert isinstance(
-        caught.value, ValueError
-    )  # callers catching ValueError still see it
+
+
+def test_command_line_reports_the_ill_conditioned_solve_in_one_line(tmp_path, capsys):
+    # the CLI turns ValueErrors into one line: the error must be one, and nothing may be written
+    path = save_field(strong_gradient_column(), tmp_path / "column.vtu")
+    out = tmp_path / "out"
+    with pytest.raises(SystemExit) as exit_info:
+        main(["steady", "--field", str(path), "--ratio", "4", "--c", "1e-3", "--tau", "1e-4", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert exit_info.value.code == 2 and err.count("\n") == 1
+    assert err.startswith("popbal steady: error: the steady system is singular") and "Péclet number" in err
+    assert not out.exists()
 
 
 def test_fit_treats_ill_conditioned_points_as_infinite_misfit():
