@@ -7,14 +7,16 @@ import json
 import numpy as np
 import pytest
 
+from popbal import perpetual_avalanche
 from popbal.cli import main
 from popbal.io import read_grid_vtu, read_vtu_metadata
 from popbal.io.run_folder import MANIFEST_NAME, read_manifest
+from popbal.plotting import plot_density_panels
 
 
 def test_steady_writes_figure_vtk_and_summary(tmp_path, capsys) -> None:
     out = tmp_path / "run"
-    assert main(["steady", "--grid", "62x12", "--ratio", "3.4,1.2", "--out", str(out)]) == 0
+    assert main(["steady", "--grid", "62x12", "--ratio", "3.4,1.2", "--tau", "0.01", "--out", str(out)]) == 0
     summary = json.loads((out / "summary.json").read_text())
     assert [entry["size_ratio"] for entry in summary["sizes"]] == [3.4, 1.2]
     for entry in summary["sizes"]:
@@ -23,10 +25,18 @@ def test_steady_writes_figure_vtk_and_summary(tmp_path, capsys) -> None:
         x_edges, z_edges, cells, _ = read_grid_vtu(out / entry["vtk"])
         area = np.outer(np.diff(x_edges), np.diff(z_edges))
         assert np.sum(cells["density"] * area) == pytest.approx(1.0, abs=1e-12)
+        assert entry["error_estimate"]["relative_std_x"] <= 0.02
+        assert read_vtu_metadata(out / entry["vtk"])["error_estimate"] == entry["error_estimate"]
+        native = out / entry["vtk"].replace(".vtu", "_solution_grid.vtu")
+        x_edges, z_edges, cells, _ = read_grid_vtu(native)
+        assert [x_edges.size - 1, z_edges.size - 1] == entry["solution_grid"]
+        area = np.outer(np.diff(x_edges), np.diff(z_edges))
+        assert np.sum(cells["density"] * area) == pytest.approx(1.0, abs=1e-12)
     assert (out / summary["figure"]).stat().st_size > 10_000
     assert summary["configuration"]["c"] == 22.0 and summary["field"]["source"] == "perpetual_avalanche"
     assert "numpy" in summary["versions"]
-    assert "peak at" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "centroid (x, z)" in printed and "L1 error ≈" in printed
 
 
 def test_evolve_runs_from_uniform_start(tmp_path) -> None:
@@ -106,7 +116,7 @@ def test_ctrl_c_keeps_the_earlier_run_and_says_so(tmp_path, capsys, monkeypatch)
         main(["evolve", "--grid", "8x4", "--ratio", "2.1", "--out", str(out)])
     err = capsys.readouterr().err
     assert exit_info.value.code == 130 and "Traceback" not in err and err.count("\n") == 1
-    assert f"popbal evolve: interrupted; {out} still holds the 3 files of the earlier run" in err
+    assert f"popbal evolve: interrupted; {out} still holds the 4 files of the earlier run" in err
     assert {path.name: path.read_bytes() for path in out.iterdir()} == before  # no staging folder left either
 
 
@@ -120,3 +130,12 @@ def test_ctrl_c_in_a_new_folder_leaves_nothing(tmp_path, capsys, monkeypatch) ->
     assert exit_info.value.code == 130
     assert "nothing of this run was written" in capsys.readouterr().err
     assert not (tmp_path / "new").exists()
+
+
+@pytest.mark.parametrize("shape", [(1, 4), (4, 1)])
+def test_figures_of_a_grid_one_cell_across_are_drawn_without_streamlines(shape, tmp_path) -> None:
+    # matplotlib's streamplot needs two cells along each axis; the map alone is drawn
+    grid = perpetual_avalanche(shape).grid
+    density, velocity = np.ones(shape), (np.ones(shape), np.zeros(shape))
+    picture = plot_density_panels(tmp_path / "tiny.png", grid, [density], ["one cell across"], [velocity])
+    assert picture.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
