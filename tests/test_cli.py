@@ -116,7 +116,8 @@ def test_ctrl_c_keeps_the_earlier_run_and_says_so(tmp_path, capsys, monkeypatch)
         main(["evolve", "--grid", "8x4", "--ratio", "2.1", "--out", str(out)])
     err = capsys.readouterr().err
     assert exit_info.value.code == 130 and "Traceback" not in err and err.count("\n") == 1
-    assert f"popbal evolve: interrupted; {out} still holds the 4 files of the earlier run" in err
+    earlier = read_manifest(out)
+    assert f"interrupted; {out} still holds the {len(earlier['files'])} files of the earlier run {earlier['run_id']}" in err
     assert {path.name: path.read_bytes() for path in out.iterdir()} == before  # no staging folder left either
 
 
