@@ -309,7 +309,7 @@ def markdown(result: dict[str, Any], profile_sets: list[tuple[str, ChuteProfiles
         "",
         "dz/dt of each intruder (centred differences at 0.1 s) averaged on 12 mm layers below the surface layer, "
         "all sizes together; `all`: the whole run, `rise`: only until the intruder passed 75 % of its way up. "
-        "One run, one intruder per size: no interval.",
+        "One or two intruders per size (runs c, d): no interval.",
         "",
         "| frames | form | β (chute) | β (cell, pooled) | R² uncentred | R² centred | layers |",
         "|---|---|---|---|---|---|---|",
