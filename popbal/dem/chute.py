@@ -53,6 +53,10 @@ CHUTE_INPUT, CHUTE_DATA = "chute.in", "chute.data"
 class Chute:
     """A periodic 2D chute of disks on a bumpy base.
 
+    The defaults are the chute of ``validation/dem/README.md``: 40 × 26 grains of
+    ± 20 %, μ = 0.5, μ_r = 0.1, steady at 21° (1.7–1.8 m/s mean bulk velocity);
+    it jams at 19–19.5° and accelerates from rest at 19–20.5° with ± 5 %.
+
     Attributes
     ----------
     width : float
@@ -81,11 +85,11 @@ class Chute:
         Seed of the diameters and the initial positions.
     """
 
-    width: float = 60 * 6.6e-3
+    width: float = 40 * 6.6e-3
     depth: float = 26 * 6.6e-3
-    tilt: float = 24.0
+    tilt: float = 21.0
     diameter: float = 6.6e-3
-    polydispersity: float = 0.05
+    polydispersity: float = 0.2
     areal_density: float = 920.0 * 3.0e-3
     stiffness: float = 400.0
     restitution: float = 0.5

@@ -1,0 +1,33 @@
+"""The cell's GT2-like belt option (popbal.dem.DEMCell(belt="gt2"))."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from popbal.dem import DEMCell
+from popbal.dem.script import BELT, data_file, initial_grains
+
+
+def test_gt2_belt_has_2_mm_teeth_2_mm_deep():
+    cell = DEMCell(belt="gt2")
+    assert cell.belt_spacing == pytest.approx(2e-3, rel=0.01)  # GT2 pitch
+    grains = initial_grains(cell)
+    belt = grains.kind == BELT
+    assert belt.sum() == cell.n_belt == 2 * cell.n_teeth
+    # teeth from the lowest bottom to the top of the upper row: 2 mm deep, 1 mm wide
+    bottom = (grains.y[belt] - 0.5 * grains.diameter[belt]).min()
+    top = (grains.y[belt] + 0.5 * grains.diameter[belt]).max()
+    assert top - bottom == pytest.approx(2e-3)
+    assert np.allclose(grains.diameter[belt], 1e-3)
+    assert cell.belt_top == pytest.approx(top)  # popbal's z = 0 at the teeth's tops
+    grains_above = ~belt
+    assert np.all(grains.y[grains_above] - 0.5 * grains.diameter[grains_above] > cell.belt_top)
+    assert f"{cell.n_belt + cell.n_grains} atoms" in data_file(cell, grains)
+
+
+def test_default_belt_is_unchanged_and_bad_belts_are_refused():
+    cell = DEMCell()
+    assert cell.n_belt == cell.n_teeth == 79 and cell.belt_top == pytest.approx(0.5 * cell.diameter)
+    with pytest.raises(ValueError, match="belt must be one of"):
+        DEMCell(belt="gt3")
