@@ -91,7 +91,7 @@ def test_a_rerun_replaces_every_file_of_the_earlier_run(tmp_path) -> None:
     out = tmp_path / "run"
     (tmp_path / "run").mkdir()
     (out / "notes.txt").write_text("mine")  # not written by popbal: left alone
-    assert main(["steady", "--grid", "8x4", "--ratio", "2.1,1.2", "--out", str(out)]) == 0
+    assert main(["steady", "--grid", "8x4", "--ratio", "2.1,1.2", "--resolution", "field", "--out", str(out)]) == 0
     first = read_manifest(out)
     assert main(["evolve", "--grid", "8x4", "--t-end", "0.5", "--ratio", "3.4", "--out", str(out)]) == 0
     second = read_manifest(out)
@@ -104,7 +104,7 @@ def test_a_rerun_replaces_every_file_of_the_earlier_run(tmp_path) -> None:
 
 def test_ctrl_c_keeps_the_earlier_run_and_says_so(tmp_path, capsys, monkeypatch) -> None:
     out = tmp_path / "run"
-    assert main(["steady", "--grid", "8x4", "--ratio", "2.1", "--out", str(out)]) == 0
+    assert main(["steady", "--grid", "8x4", "--ratio", "2.1", "--resolution", "field", "--out", str(out)]) == 0
     before = {path.name: path.read_bytes() for path in out.iterdir()}
     capsys.readouterr()
 

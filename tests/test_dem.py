@@ -271,7 +271,7 @@ def test_dem_smoke_run_samples_a_belt_driven_flow(smoke_run, tmp_path):
     np.testing.assert_allclose(
         loaded.Kxx[loaded.mask], field.Kxx[field.mask], rtol=1e-12
     )
-    density = steady_intruder(loaded, 2.0, c=20.0).density
+    density = steady_intruder(loaded, 2.0, c=20.0, resolution="field", scheme="exponential_fitting").density
     assert np.all(density >= 0) and loaded.grid.integrate(density) == pytest.approx(
         1.0, rel=1e-10
     )

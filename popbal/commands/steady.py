@@ -13,10 +13,27 @@ from popbal.commands.common import (
     load_kinematics,
     model_configuration,
 )
-from popbal.io.intruder_outputs import write_intruder_outputs
+from popbal.io.intruder_outputs import size_label, write_intruder_outputs
+from popbal.io.vtk import write_grid_vtu
 from popbal.io.run_folder import run_folder
 from popbal.operator.transport import IntruderTransport
-from popbal.solvers.steady import steady_intruder
+from popbal.solvers.results import IntruderDensity
+from popbal.solvers.steady import DEFAULT_ACCURACY, RESOLUTIONS, steady_intruder
+
+
+def _size_record(result: IntruderDensity, k: int) -> dict:
+    """Summary entries of the k-th size: residual, time, its own grid, moments and error estimate."""
+    moments = result.moments(k)
+    return {
+        "residual": float(result.residual[k]),
+        "solve_time_s": float(result.solve_time[k]),
+        "solution_grid": list(result.grids[k].shape),
+        "centroid_x": moments.centroid_x,
+        "centroid_z": moments.centroid_z,
+        "std_x": moments.std_x,
+        "std_z": moments.std_z,
+        "error_estimate": result.estimates[k].as_dict(),
+    }
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -24,6 +41,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_ratio_argument(parser)
     add_field_arguments(parser)
     add_model_arguments(parser)
+    parser.add_argument(
+        "--accuracy", type=float, default=DEFAULT_ACCURACY,
+        help="largest estimated relative error of the widths (default %(default)s)",
+    )
+    parser.add_argument(
+        "--resolution", choices=RESOLUTIONS, default="auto",
+        help="auto: a converged solution grid per size (default); field: the field's own grid",
+    )
     parser.add_argument("--out", type=Path, default=Path("popbal-steady"), help="output directory (default %(default)s)")
     parser.set_defaults(run=run, task="steady")
 
@@ -31,24 +56,43 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     with run_folder(args.out) as folder:
         field = load_kinematics(args)
-        result = steady_intruder(field, args.ratio, c=args.c, tau=args.tau, closure=args.closure)
+        result = steady_intruder(
+            field, args.ratio, c=args.c, tau=args.tau, closure=args.closure, accuracy=args.accuracy, resolution=args.resolution
+        )
         transport = IntruderTransport(field)
-        configuration = {"command": "steady", "size_ratios": list(args.ratio), **model_configuration(args)}
+        configuration = {
+            "command": "steady", "size_ratios": list(args.ratio), "accuracy": args.accuracy,
+            "resolution": args.resolution, **model_configuration(args),
+        }
         summary = write_intruder_outputs(
             folder.path,
             field,
             result.size_ratios,
             [result.select(k) for k in range(result.size_ratios.size)],
             [transport.cell_drift(r, result.params) for r in result.size_ratios],
-            [{"residual": float(res), "solve_time_s": float(t)} for res, t in zip(result.residual, result.solve_time)],
+            [_size_record(result, k) for k in range(result.size_ratios.size)],
             folder_metadata(folder, configuration, field),
             title="steady state",
             stem="steady",
         )
+        for k, ratio in enumerate(result.size_ratios):  # each size on the grid it was solved on
+            grid = result.grids[k]
+            write_grid_vtu(
+                folder.path / f"steady_{size_label(ratio)}_solution_grid.vtu",
+                grid,
+                {"density": result.native_densities[k], "mask": grid.mask.astype(float)},
+                metadata={**folder_metadata(folder, configuration, field), **summary["sizes"][k]},
+            )
     for entry in summary["sizes"]:
+        error = entry["error_estimate"]
         print(
-            f"s/s̄ = {entry['size_ratio']:<4g} peak at (x, z) = ({entry['peak_x']:.3f}, {entry['peak_z']:.3f}) m, "
-            f"{entry['mass_within_3cm']:.3f} within 3 cm, residual {entry['residual']:.1e}, {entry['solve_time_s']:.3f} s"
+            f"s/s̄ = {entry['size_ratio']:<4g} centroid (x, z) = ({entry['centroid_x']:.4f}, {entry['centroid_z']:.4f}) m, "
+            f"std ({1e3 * entry['std_x']:.2f}, {1e3 * entry['std_z']:.2f}) mm ± ({100 * error['relative_std_x']:.1f}, "
+            f"{100 * error['relative_std_z']:.1f}) %, L1 error ≈ {error['l1']:.1e}, grid {entry['solution_grid'][0]}×"
+            f"{entry['solution_grid'][1]}, {entry['solve_time_s']:.2f} s"
         )
-    print(f"wrote {args.out}/summary.json, {summary['figure']} and {len(summary['sizes'])} VTU files")
+    print(
+        f"wrote {args.out}/summary.json, {summary['figure']} and {2 * len(summary['sizes'])} VTU files "
+        "(each size on the field's grid and on its own solution grid)"
+    )
     return 0

@@ -43,7 +43,8 @@ def write_intruder_outputs(
     velocities : sequence of (u_x, u_z)
         Cell-centred intruder velocity ``ū + û``, m/s.
     per_size : sequence of dict
-        Extra per-size entries for the summary (residual, solve time, ...).
+        Extra per-size entries for the summary and the VTU metadata (residual, solve time,
+        error estimate, ...).
     metadata : dict
         Run configuration and versions (see :func:`popbal.io.metadata.run_metadata`).
 
@@ -61,7 +62,7 @@ def write_intruder_outputs(
             out / f"{stem}_{size_label(ratio)}.vtu",
             grid,
             {"density": density, "intruder_velocity_x": vx, "intruder_velocity_z": vz, "mask": grid.mask.astype(float)},
-            metadata={**metadata, "size_ratio": float(ratio)},
+            metadata={**metadata, "size_ratio": float(ratio), **extra},
         )
         sizes.append({"size_ratio": float(ratio), **density_summary(grid, density), **extra, "vtk": vtu.name})
     figure = plot_density_panels(

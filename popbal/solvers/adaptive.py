@@ -49,6 +49,8 @@ GRADING = 0.15
 FAR_FRACTION = 1e-4
 #: A redesigned pair replaces plain refinement by 2 when it has more than this many times the cells.
 REDESIGN_GROWTH = 1.5
+#: Fewest cells (x, z) of the pilot solve: coarser data grids are subdivided for it.
+PILOT_SHAPE = (64, 32)
 #: Picard steps of the pilot solve, which only has to locate the probability.
 PILOT_PICARD_STEPS = 8
 #: Largest number of sub-cells per data cell along one axis.
@@ -260,7 +262,8 @@ def adaptive_steady(
         If the next refinement would exceed the memory budget.
     """
     order = SCHEME_ORDERS[scheme]
-    pilot = solve_on_grid(field, size_ratio, params, scheme, solver=solver, max_iterations=PILOT_PICARD_STEPS)
+    pilot_field = _pilot_field(field)
+    pilot = solve_on_grid(pilot_field, size_ratio, params, scheme, solver=solver, max_iterations=PILOT_PICARD_STEPS)
     levels = [dict(pilot.info, level="pilot")]
     best = pilot
     x_edges, z_edges = _designed_edges(field.grid, pilot)
@@ -288,6 +291,17 @@ def adaptive_steady(
         else:
             coarse = fine
             x_edges, z_edges = _midpoints_added(x_edges), _midpoints_added(z_edges)
+
+
+def _pilot_field(field: KinematicField) -> KinematicField:
+    """The field itself, or its kinematics on a uniform subdivision with at least ``PILOT_SHAPE`` cells."""
+    nx, nz = field.shape
+    rx, rz = -(-PILOT_SHAPE[0] // nx), -(-PILOT_SHAPE[1] // nz)
+    if rx == 1 and rz == 1:
+        return field
+    x_edges = subdivide_edges(field.grid.x_edges, np.full(nx, rx))[0]
+    z_edges = subdivide_edges(field.grid.z_edges, np.full(nz, rz))[0]
+    return reconstructed_field(field, x_edges, z_edges)
 
 
 def _designed_edges(grid: RectilinearGrid, solve: GridSolve) -> tuple[np.ndarray, np.ndarray]:
