@@ -110,7 +110,7 @@ def main() -> None:
     tau = 1e-3
     eulerian = popbal.steady_intruder(field, SIZE, c=C, tau=tau).moments()
     t0 = time.perf_counter()
-    times = np.arange(205.0, 301.0, 5.0)
+    times = [float(t) for t in np.arange(205.0, 301.0, 5.0)]
     run = popbal.lagrangian_intruder(
         field, SIZE, n_markers=20_000, t_end=300.0, dt=0.01, scheme="consistent", seed=7, c=C, tau=tau, snapshot_times=times
     )
@@ -121,7 +121,7 @@ def main() -> None:
     lines += [
         "## 2. Fick-consistent markers at τ = 1 ms",
         "",
-        f"20 000 markers, Δt = 0.01 s, 300 s of flow ({elapsed:.0f} s of wall time), {times.size} snapshots from 205 s.",
+        f"20 000 markers, Δt = 0.01 s, 300 s of flow ({elapsed:.0f} s of wall time), {len(times)} snapshots from 205 s.",
         "",
         "| quantity | markers (± spread of the snapshots) | popbal default | difference |",
         "|---|---|---|---|",
