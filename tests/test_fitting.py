@@ -21,6 +21,8 @@ from popbal.fitting import (
 )
 from popbal.statistics import l1_distance as density_l1_distance
 
+#: The fast first-order solve on the field's grid: these tests are about the fit, not the solver.
+FIELD_GRID = {"resolution": "field", "scheme": "exponential_fitting", "estimate_error": False}
 RATIOS = (3.4, 2.1, 1.6)
 TRUE_C = 15.0
 #: Counts per size of the synthetic observations (the brief's 20 000).
@@ -34,14 +36,14 @@ def field():
 
 def synthetic_counts(rng, field, c=TRUE_C, tau=1e-3, ratios=RATIOS, counts=COUNTS) -> np.ndarray:
     """Multinomial draws of ``counts`` intruders per size from the steady model, shape (nx, nz, ns)."""
-    model = density_probabilities(field.grid, steady_intruder(field, ratios, c=c, tau=tau).density_xzs)
+    model = density_probabilities(field.grid, steady_intruder(field, ratios, c=c, tau=tau, **FIELD_GRID).density_xzs)
     histogram = np.zeros(field.shape + (len(ratios),))
     histogram[field.mask] = rng.multinomial(counts, model.T).T
     return histogram
 
 
 def test_distances_of_equal_scaled_and_disjoint_histograms(field, rng) -> None:
-    density = steady_intruder(field, 2.1).density
+    density = steady_intruder(field, 2.1, **FIELD_GRID).density
     as_counts = 7.0 * density * field.grid.cell_area  # any scale of counts gives the same probabilities
     assert l1_distance(field.grid, as_counts, density) == pytest.approx(0.0, abs=1e-14)
     assert hellinger_distance(field.grid, as_counts, density) == pytest.approx(0.0, abs=1e-7)  # √ of a round-off sum
@@ -87,7 +89,7 @@ def test_unknown_distance_is_rejected() -> None:
 @pytest.mark.parametrize("distance", ["kl", "hellinger", "l1"])
 def test_fit_recovers_the_drag_rate_within_the_bootstrap_interval(field, rng, distance) -> None:
     observed = synthetic_counts(rng, field)
-    fit = fit_drag_rate(field, RATIOS, observed, distance=distance, n_bootstrap=40, seed=1)
+    fit = fit_drag_rate(field, RATIOS, observed, distance=distance, n_bootstrap=40, seed=1, resolution="field")
     low, high = fit.interval
     assert low < TRUE_C < high and low <= fit.c <= high
     # 20 000 counts per size pin c to a few per cent on this grid (measured half-widths: 2 % KL and Hellinger, 3 % L1)
@@ -106,23 +108,23 @@ def test_sparse_histograms_bias_hellinger_but_not_kl(rng) -> None:
     fine = perpetual_avalanche((62, 12))
     observed = synthetic_counts(rng, fine, ratios=RATIOS, counts=2_000)
     # KL (maximum likelihood) is unbiased here: 15.08 ± 0.39 1/s over 12 draws, so 8 % is 3 standard deviations
-    assert fit_drag_rate(fine, RATIOS, observed, distance="kl", n_bootstrap=0).c == pytest.approx(TRUE_C, rel=0.08)
+    assert fit_drag_rate(fine, RATIOS, observed, distance="kl", n_bootstrap=0, resolution="field").c == pytest.approx(TRUE_C, rel=0.08)
     # √ of small counts is biased low, so Hellinger prefers too concentrated a model (11.7 ± 0.3 1/s over 20 draws)
-    assert fit_drag_rate(fine, RATIOS, observed, distance="hellinger", n_bootstrap=0).c < 0.85 * TRUE_C
+    assert fit_drag_rate(fine, RATIOS, observed, distance="hellinger", n_bootstrap=0, resolution="field").c < 0.85 * TRUE_C
 
 
 def test_fit_of_model_densities_recovers_c_and_tau(field) -> None:
     # τ is identifiable only where diffusion matters (τ ≳ 0.01 s on this field); c and τ trade off
-    exact = steady_intruder(field, RATIOS[:2], c=TRUE_C, tau=0.03).density_xzs
-    fit = fit_drag_rate(field, RATIOS[:2], exact, observed_kind="density", fit_tau=True, n_bootstrap=0)
+    exact = steady_intruder(field, RATIOS[:2], c=TRUE_C, tau=0.03, **FIELD_GRID).density_xzs
+    fit = fit_drag_rate(field, RATIOS[:2], exact, observed_kind="density", fit_tau=True, n_bootstrap=0, resolution="field")
     # noiseless data: only the refinement tolerance xatol = 1e-3 in log c, log τ limits the recovery
     assert fit.c == pytest.approx(TRUE_C, rel=2e-3) and fit.tau == pytest.approx(0.03, rel=2e-3)
     assert fit.misfit < 1e-4 and fit.interval is None and fit.misfit_grid.shape == (25, 9, 2)
 
 
 def test_fit_reports_an_optimum_on_the_bound(field) -> None:
-    exact = steady_intruder(field, RATIOS, c=TRUE_C).density_xzs
-    fit = fit_drag_rate(field, RATIOS, exact, observed_kind="density", c_bounds=(20.0, 200.0), n_grid=5, n_bootstrap=0)
+    exact = steady_intruder(field, RATIOS, c=TRUE_C, **FIELD_GRID).density_xzs
+    fit = fit_drag_rate(field, RATIOS, exact, observed_kind="density", c_bounds=(20.0, 200.0), n_grid=5, n_bootstrap=0, resolution="field")
     assert fit.on_bound and fit.c == pytest.approx(20.0, rel=3e-3)
 
 
@@ -147,7 +149,7 @@ def test_fit_rejects_bad_input(field, change, message) -> None:
     arguments = dict(observed=np.ones((31, 6, 3)), n_bootstrap=10) | change
     observed = arguments.pop("observed")
     with pytest.raises(ValueError, match=message):
-        fit_drag_rate(field, RATIOS, observed, **arguments)
+        fit_drag_rate(field, RATIOS, observed, **arguments, resolution="field")
 
 
 def test_popbal_fit_writes_json_and_figure(field, rng, tmp_path, monkeypatch, capsys) -> None:
@@ -155,7 +157,7 @@ def test_popbal_fit_writes_json_and_figure(field, rng, tmp_path, monkeypatch, ca
     observations = tmp_path / "observed.npz"
     np.savez(observations, size_ratios=np.array(RATIOS[:2]), counts=synthetic_counts(rng, field, ratios=RATIOS[:2]))
     out = tmp_path / "fit"
-    arguments = ["fit", str(observations), "--grid", "31x6", "--scan", "9", "--bootstrap", "5", "--seed", "3"]
+    arguments = ["fit", str(observations), "--grid", "31x6", "--scan", "9", "--bootstrap", "5", "--seed", "3", "--resolution", "field"]
     assert main(arguments + ["--out", str(out)]) == 0
     record = json.loads((out / "fit.json").read_text())
     assert record["c"] == pytest.approx(TRUE_C, rel=0.05) and len(record["interval_c"]) == 2

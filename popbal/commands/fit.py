@@ -11,6 +11,7 @@ from typing import Any
 from popbal.closures import CLOSURES, DEFAULT_CORRELATION_TIME
 from popbal.commands.common import add_field_arguments, folder_metadata, load_kinematics
 from popbal.fields.kinematic import KinematicField
+from popbal.solvers.steady import RESOLUTIONS
 from popbal.fitting.distances import DISTANCES
 from popbal.fitting.figure import plot_misfit_curve
 from popbal.fitting.fit import DragRateFit, fit_drag_rate
@@ -50,6 +51,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="search range of τ, s (default 1e-4,1e-1)",
     )
     parser.add_argument("--closure", choices=CLOSURES, default="fick", help="diffusion closure (default %(default)s)")
+    parser.add_argument(
+        "--resolution", choices=RESOLUTIONS, default="auto",
+        help="model densities converged on their own grids (auto, default) or on the field's grid (field: fast, first order)",
+    )
     parser.add_argument("--scan", type=int, default=25, metavar="N", help="points of the scan in c (default %(default)s)")
     parser.add_argument(
         "--bootstrap", type=int, default=100, metavar="N", help="bootstrap replicates, 0 for none (default %(default)s)"
@@ -109,6 +114,7 @@ def _fit(
         "n_bootstrap": args.bootstrap,
         "confidence": args.confidence,
         "seed": args.seed,
+        "resolution": args.resolution,
     }
     fit = fit_drag_rate(
         field,
@@ -126,5 +132,6 @@ def _fit(
         confidence=args.confidence,
         seed=args.seed,
         progress=True,
+        resolution=args.resolution,
     )
     return fit, {**fit.to_dict(), **folder_metadata(folder, configuration, field)}

@@ -32,6 +32,7 @@ from popbal.fitting.distances import DISTANCES, Distance, probability_distance
 from popbal.fitting.observations import ObservedKind, observed_probabilities, resample, sample_sizes
 from popbal.fitting.search import MisfitSearch
 from popbal.solvers.arguments import require_field, size_ratio_array
+from popbal.solvers.steady import DEFAULT_ACCURACY, RESOLUTIONS, Resolution
 
 
 @dataclass(frozen=True, eq=False)
@@ -138,6 +139,8 @@ def fit_drag_rate(
     confidence: float = 0.95,
     seed: int | np.random.Generator | None = None,
     progress: bool = False,
+    resolution: Resolution = "auto",
+    accuracy: float = DEFAULT_ACCURACY,
 ) -> DragRateFit:
     """Drag rate c (1/s), and optionally τ (s), minimising the misfit to observed histograms.
 
@@ -175,6 +178,12 @@ def fit_drag_rate(
         Seed of the bootstrap resampling.
     progress : bool
         Show progress bars of the scan and the bootstrap.
+    resolution : {"auto", "field"}
+        How each model density is solved (see :func:`popbal.steady_intruder`): converged
+        on its own grid and remapped onto the observations' grid (default), or on the
+        field's grid (fast, first order).
+    accuracy : float
+        Estimated width accuracy of each converged model density (``resolution="auto"``).
 
     Returns
     -------
@@ -198,7 +207,13 @@ def fit_drag_rate(
         log_tau = _log_grid("tau_bounds", tau_bounds, _count("n_tau_grid", n_tau_grid, 3))
     else:
         log_tau = np.log([require_positive("tau", tau)])
-    search = MisfitSearch(field, ratios, closure, distance, log_c, log_tau, require_positive("xatol", xatol), progress)
+    require_choice("resolution", resolution, RESOLUTIONS)
+    solve_options = {"resolution": resolution, "accuracy": require_positive("accuracy", accuracy)}
+    if resolution == "field":
+        solve_options.update(scheme="exponential_fitting", estimate_error=False)
+    search = MisfitSearch(
+        field, ratios, closure, distance, log_c, log_tau, require_positive("xatol", xatol), progress, solve_options
+    )
 
     theta = search.fit(probabilities)
     rng = np.random.default_rng(seed)

@@ -31,6 +31,9 @@ class MisfitSearch:
         Tolerance of the refinement in log c and log τ.
     progress : bool
         Show a progress bar of the scan.
+    solve_options : dict, optional
+        Keyword arguments of :func:`popbal.steady_intruder` for every model density
+        (``resolution``, ``accuracy``, ``scheme``, ...).
     """
 
     def __init__(
@@ -43,8 +46,10 @@ class MisfitSearch:
         log_tau: np.ndarray,
         xatol: float,
         progress: bool,
+        solve_options: dict | None = None,
     ) -> None:
         self.field, self.ratios, self.closure, self.distance, self.xatol = field, ratios, closure, distance, xatol
+        self.solve_options = dict(solve_options or {})
         self.log_c, self.log_tau = log_c, log_tau
         self.fit_tau = log_tau.size > 1
         self.lower, self.upper = np.array([log_c[0], log_tau[0]]), np.array([log_c[-1], log_tau[-1]])
@@ -63,7 +68,7 @@ class MisfitSearch:
         self.solves += 1
         c, tau = (float(value) for value in np.exp(theta))
         try:
-            result = steady_intruder(self.field, self.ratios, c=c, tau=tau, closure=self.closure)
+            result = steady_intruder(self.field, self.ratios, c=c, tau=tau, closure=self.closure, **self.solve_options)
         except IllConditionedSteadyState:
             return np.full((int(self.field.grid.mask.sum()), self.ratios.size), np.nan)
         return density_probabilities(self.field.grid, result.density_xzs)
