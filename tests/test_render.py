@@ -11,8 +11,10 @@ from PIL import Image
 import popbal
 import popbal.cli
 from popbal.commands import figure2, run, show
+from popbal.fields.projection import ProjectionWarning
 from popbal.figure2 import shear_rate_magnitude, write_figure2
 from popbal.io import save_field, write_grid_vtu
+from popbal.io.run_folder import MANIFEST_NAME, read_manifest
 from popbal.render import panel_arrays, render_file
 
 
@@ -72,9 +74,10 @@ def test_show_command_on_a_field_file(tmp_path, cli, capsys) -> None:
 def test_figure2_command_writes_four_pictures(tmp_path, cli) -> None:
     assert cli(["figure2", "--grid", "62x12", "-o", str(tmp_path)]) == 0
     names = sorted(p.name for p in tmp_path.iterdir())
-    assert names == [f"figure2_{stem}.png" for stem in ("kinetic_pressure", "shear_rate", "u_x", "u_z")]
-    text = Image.open(tmp_path / "figure2_u_x.png").text["popbal_metadata"]
-    assert json.loads(text)["configuration"]["grid"] == [62, 12]
+    pictures = [f"figure2_{stem}.png" for stem in ("kinetic_pressure", "shear_rate", "u_x", "u_z")]
+    assert names == [MANIFEST_NAME, *pictures]  # the pictures and the manifest of the run that wrote them
+    text = json.loads(Image.open(tmp_path / "figure2_u_x.png").text["popbal_metadata"])
+    assert text["configuration"]["grid"] == [62, 12] and text["run_id"] == read_manifest(tmp_path)["run_id"]
 
 
 def test_shear_rate_of_an_analytic_cellular_flow() -> None:
@@ -101,8 +104,9 @@ def test_figure2_for_a_masked_field(tmp_path) -> None:
     mask = np.ones(base.shape, dtype=bool)
     mask[20:, 4:] = False
     grid = base.grid
-    field = popbal.KinematicField.from_arrays(
-        grid.x_edges, grid.z_edges, *base.cell_velocity, base.Kxx, base.Kxz, base.Kzz, mask=mask
-    )
+    with pytest.warns(ProjectionWarning, match="the mask may cut moving material"):  # it does, at x > 0.32 m
+        field = popbal.KinematicField.from_arrays(
+            grid.x_edges, grid.z_edges, *base.cell_velocity, base.Kxx, base.Kxz, base.Kzz, mask=mask
+        )
     pictures = write_figure2(field, tmp_path, metadata={"configuration": {}})
     assert [p.name for p in pictures][0] == "figure2_u_x.png" and all(p.stat().st_size > 5000 for p in pictures)
