@@ -1,6 +1,7 @@
 """The paper's fig. 3 at its own parameters: converged steady densities of the five sizes.
 
 Top row: the old default, exponential fitting on the 248 × 50 field grid.
+Each column shares one colour scale (0 to the converged peak).
 Bottom row: ``steady_intruder(field, sizes)`` (adaptive solution grids, second-order
 corrected scheme), drawn on each size's own non-uniform grid, with streamlines of
 the intruder velocity ``ū + û``. c = 22 1/s, τ = 1 ms.
@@ -35,7 +36,7 @@ def main() -> None:
     old = popbal.steady_intruder(field, SIZES, resolution="field", scheme="exponential_fitting", estimate_error=False)
     new = popbal.steady_intruder(field, SIZES)
     transport = IntruderTransport(field)
-    fig, axes = plt.subplots(2, len(SIZES), figsize=(4.2 * len(SIZES), 5.2), sharex=True, sharey=True)
+    fig, axes = plt.subplots(2, len(SIZES), figsize=(4.2 * len(SIZES), 2.6), sharex=True, sharey=True)
     lines = [
         "# Fig. 3 at c = 22 1/s, τ = 1 ms: old default against the converged maps",
         "",
@@ -46,11 +47,12 @@ def main() -> None:
     ]
     for k, size in enumerate(SIZES):
         ux, uz = transport.cell_drift(size, SegregationParameters())
+        top = float(new.native_densities[k].max())  # one colour scale per size: the old peak shows dimmer
         for row, (result, grid, density) in enumerate(
             ((old, field.grid, old.select(k)), (new, new.grids[k], new.native_densities[k]))
         ):
             ax = axes[row, k]
-            ax.pcolormesh(grid.x_edges * 1e3, grid.z_edges * 1e3, density.T, shading="flat", cmap="viridis")
+            ax.pcolormesh(grid.x_edges * 1e3, grid.z_edges * 1e3, density.T, shading="flat", cmap="viridis", vmin=0, vmax=top)
             ax.streamplot(field.x * 1e3, field.z * 1e3, ux.T, uz.T, color="w", linewidth=0.4, density=0.6, arrowsize=0.5)
             ax.set_aspect("equal")
             ax.set_title(f"s/s̄ = {size}" + (" (old)" if row == 0 else " (converged)"), fontsize=9)
