@@ -16,7 +16,7 @@ def small_field():
 
 
 def test_implicit_run_from_uniform_start_reaches_steady_state(small_field) -> None:
-    steady = steady_intruder(small_field, 3.4).density
+    steady = steady_intruder(small_field, 3.4, resolution="field", scheme="exponential_fitting", estimate_error=False).density
     run = evolve_intruder(small_field, 3.4, t_end=600.0, dt=1.0, n_snapshots=7)
     distances = np.array([l1_distance(small_field.grid, d, steady) for d in run.densities])
     assert distances[0] > 0.5  # the uniform start is far from the attractor

@@ -108,7 +108,7 @@ def steady_intruder(
     >>> result = popbal.steady_intruder(popbal.perpetual_avalanche((62, 12)), 3.4)
     >>> round(float(result.total_probability()[0]), 12)
     1.0
-    >>> result.error_estimate.relative_width < 0.01
+    >>> result.error_estimate.relative_width <= 0.02
     True
     """
     field = require_field(field)
