@@ -28,6 +28,7 @@ from popbal.fields import (
 )
 from popbal.fitting import DragRateFit, Observations, fit_drag_rate, load_observations
 from popbal.io import load_field, save_field
+from popbal.io.run_folder import OutputFolderError, RunInterrupted
 from popbal.lagrangian import FTLEField, LagrangianIntruder, ftle, lagrangian_intruder
 from popbal.mixture import (
     MixtureEvolution,
@@ -41,7 +42,9 @@ from popbal.mixture import (
     steady_mixture,
 )
 from popbal.operator import IntruderTransport
-from popbal.piv import ImageTransform, PIVReport, field_from_piv
+from popbal.fields.projection import ProjectionWarning
+from popbal.memory import InsufficientMemoryError
+from popbal.piv import ImageTransform, PIVFormatError, PIVReport, field_from_piv
 from popbal.sweep import SweepResult, run_sweep
 from popbal.solvers import (
     AccuracyNotReached,
@@ -60,6 +63,11 @@ except PackageNotFoundError:  # running from a source tree that is not installed
     __version__ = "0.0.0+unknown"
 
 __all__ = [
+    "InsufficientMemoryError",
+    "OutputFolderError",
+    "PIVFormatError",
+    "ProjectionWarning",
+    "RunInterrupted",
     "AccuracyNotReached",
     "ErrorEstimate",
     "IllConditionedSteadyState",

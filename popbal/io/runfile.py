@@ -5,7 +5,7 @@ Example::
     [field]
     source = "piv"                 # "default", "analytic", "file" or "piv"
     path = "frames/"               # the VTU field ("file") or the PIV files ("piv")
-    format = "pivlab"              # piv: "pivlab", "openpiv" or "npz"
+    format = "auto"                # piv: "auto" (from the headers), "pivlab", "openpiv" or "npz"
     min_samples = 20               # piv: samples a cell needs to be in the bed
 
     [field.transform]              # piv: image axes → popbal axes
@@ -83,7 +83,7 @@ class FieldSection:
 
     source: Literal["default", "analytic", "file", "piv"] = "default"
     path: str | None = None
-    format: PIVFormat = "pivlab"
+    format: PIVFormat = "auto"
     min_samples: int = DEFAULT_MIN_SAMPLES
     parameters: dict[str, float] = field(default_factory=dict)
     transform: TransformSection = field(default_factory=TransformSection)

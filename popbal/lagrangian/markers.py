@@ -311,7 +311,7 @@ def _require_count(n_markers: int) -> int:
 def _snapshot_steps(snapshot_times: Sequence[float] | None, t_end: float, n_steps: int) -> list[int]:
     """Sorted distinct step indices of the snapshots, always ending with ``n_steps``."""
     steps = {n_steps}
-    for value in snapshot_times or ():
+    for value in () if snapshot_times is None else np.atleast_1d(np.asarray(snapshot_times, dtype=object)).tolist():
         moment = require_positive("snapshot time", value)
         if moment > t_end * (1 + 1e-12):
             raise ValueError(f"snapshot time {value!r} s is after t_end = {t_end:g} s")
