@@ -26,10 +26,12 @@ from popbal.fields import (
     default_field,
     perpetual_avalanche,
 )
+from popbal.fields.projection import ProjectionWarning
 from popbal.fitting import DragRateFit, Observations, fit_drag_rate, load_observations
 from popbal.io import load_field, save_field
 from popbal.io.run_folder import OutputFolderError, RunInterrupted
 from popbal.lagrangian import FTLEField, LagrangianIntruder, ftle, lagrangian_intruder
+from popbal.memory import InsufficientMemoryError
 from popbal.mixture import (
     MixtureEvolution,
     MixturePDE,
@@ -42,10 +44,7 @@ from popbal.mixture import (
     steady_mixture,
 )
 from popbal.operator import IntruderTransport
-from popbal.fields.projection import ProjectionWarning
-from popbal.memory import InsufficientMemoryError
 from popbal.piv import ImageTransform, PIVFormatError, PIVReport, field_from_piv
-from popbal.sweep import SweepResult, run_sweep
 from popbal.solvers import (
     AccuracyNotReached,
     ErrorEstimate,
@@ -56,6 +55,7 @@ from popbal.solvers import (
     evolve_intruder,
     steady_intruder,
 )
+from popbal.sweep import SweepResult, run_sweep
 
 try:
     __version__ = version("popbal")

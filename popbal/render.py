@@ -22,11 +22,11 @@ os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
 import numpy as np  # noqa: E402
 import pyvista as pv  # noqa: E402
 from PIL import Image, PngImagePlugin  # noqa: E402
+from vtkmodules.vtkIOXML import vtkXMLUnstructuredGridReader  # noqa: E402
 
 from popbal.io.atomic import write_atomic  # noqa: E402
 from popbal.io.metadata import METADATA_NAME, metadata_json  # noqa: E402
 from popbal.io.vtk import decode_metadata  # noqa: E402
-from vtkmodules.vtkIOXML import vtkXMLUnstructuredGridReader  # noqa: E402
 
 pv.OFF_SCREEN = True
 

@@ -40,7 +40,8 @@ def test_multilevel_iterative_solve_matches_the_direct_solve() -> None:
     generator = IntruderTransport(field).generator(4.9, SegregationParameters())
     mass, info = multilevel_stationary_distribution(generator, field.grid, direct_limit=200)
     assert info["cells"][0] == mask.sum() and info["cells"][-1] <= 200 and len(info["cells"]) >= 4
-    direct = steady_intruder(field, 4.9, solver="superlu", resolution="field", scheme="exponential_fitting").density[mask] * field.grid.cell_area[mask]
+    direct = steady_intruder(field, 4.9, solver="superlu", resolution="field", scheme="exponential_fitting").density
+    direct = direct[mask] * field.grid.cell_area[mask]
     assert np.abs(mass - direct).sum() < 1e-10
     assert mass.min() > -1e-14 * mass.max()
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from analytic import column_field
+
 from popbal import (
     HarmonicScaling,
     KineticStressSegregation,

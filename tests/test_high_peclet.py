@@ -10,11 +10,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from analytic import observed_order, rotating_cell_field
+
 from popbal import steady_intruder
-from popbal.operator import CentralDifferencing, IntruderTransport
 from popbal.closures import SegregationParameters
+from popbal.operator import CentralDifferencing, IntruderTransport
 from popbal.solvers.accuracy import density_moments
 from popbal.solvers.corrected import corrected_stationary_distribution
 from popbal.statistics import l1_distance
@@ -104,6 +104,7 @@ def test_error_estimate_brackets_the_true_error(corrected_runs) -> None:
         true_l1 = l1_distance(field.grid, result.density, truth)
         m, m_true = density_moments(field.grid, result.density), density_moments(field.grid, truth)
         estimate = result.error_estimate
-        print(f"\nn = {n}: L1 true {true_l1:.3g} estimated {estimate.l1:.3g}; std_x true {abs(m.std_x - m_true.std_x):.3g} estimated {estimate.std_x:.3g}")
+        true_std = abs(m.std_x - m_true.std_x)
+        print(f"\nn = {n}: L1 true {true_l1:.3g} estimated {estimate.l1:.3g}; std_x true {true_std:.3g} estimated {estimate.std_x:.3g}")
         assert true_l1 / 3 <= estimate.l1 <= 3 * true_l1
         assert abs(m.std_x - m_true.std_x) / 3 <= estimate.std_x <= 3 * abs(m.std_x - m_true.std_x)

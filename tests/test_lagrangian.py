@@ -15,10 +15,10 @@ import json
 import numba
 import numpy as np
 import pytest
+from analytic import column_field, rotating_cell_field
 from scipy import integrate, stats
 
 import popbal
-from analytic import column_field, rotating_cell_field
 from popbal.commands import lagrangian as lagrangian_command
 from popbal.lagrangian import (
     MarkerTables,

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from analytic import column_field, observed_order
+
 from popbal import KinematicField, default_field, perpetual_avalanche, steady_intruder
 from popbal.mixture import size_classes, steady_mixture
 from popbal.mixture.column import exact_column_fractions, exact_column_inventories

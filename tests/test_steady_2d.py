@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from analytic import observed_order, rotating_cell_field
+
 from popbal import KinematicField, RectilinearGrid, default_field, perpetual_avalanche, steady_intruder
 from popbal.statistics import l1_distance, peak_location
 
@@ -31,7 +31,8 @@ def test_density_is_normalised_non_negative_and_size_resolved() -> None:
         assert native.min() >= 0.0 and grid.integrate(native) == pytest.approx(1.0, abs=1e-13)
         assert grid.shape[0] * grid.shape[1] > field.grid.mask.size  # solved on its own, finer grid
         # the field-grid density is the conservative remap of the native one
-        np.testing.assert_allclose(result.on_grid(field.grid.x_edges, field.grid.z_edges)[..., k], result.density[..., k], rtol=1e-12, atol=1e-9)
+        remapped = result.on_grid(field.grid.x_edges, field.grid.z_edges)[..., k]
+        np.testing.assert_allclose(remapped, result.density[..., k], rtol=1e-12, atol=1e-9)
     assert all(e.relative_width <= 0.02 for e in result.error_estimate)
 
 

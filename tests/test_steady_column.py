@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from analytic import column_field, observed_order
+
 from popbal import steady_intruder
 
 C, TAU = 22.0, 0.02

@@ -104,7 +104,6 @@ def anchor_markers(n_markers: int, dt: float) -> tuple[list[dict], float]:
 def anchor_pypde_expression(budget: float) -> tuple[list[dict], float, float]:
     """(ii): popbal steady state against a py-pde expression PDE at 124 × 25."""
     import pde
-
     from pypde_expression import expression_pde
 
     field = perpetual_avalanche((124, 25))

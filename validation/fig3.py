@@ -15,8 +15,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
-
 import popbal
 from popbal.closures import SegregationParameters
 from popbal.operator import IntruderTransport

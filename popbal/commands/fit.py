@@ -11,13 +11,13 @@ from typing import Any
 from popbal.closures import CLOSURES, DEFAULT_CORRELATION_TIME
 from popbal.commands.common import add_field_arguments, folder_metadata, load_kinematics
 from popbal.fields.kinematic import KinematicField
-from popbal.solvers.steady import RESOLUTIONS
 from popbal.fitting.distances import DISTANCES
 from popbal.fitting.figure import plot_misfit_curve
 from popbal.fitting.fit import DragRateFit, fit_drag_rate
 from popbal.fitting.observations import Observations, load_observations
 from popbal.io.atomic import write_text_atomic
 from popbal.io.run_folder import RunFolder, run_folder
+from popbal.solvers.steady import RESOLUTIONS
 
 
 def bounds_pair(text: str) -> tuple[float, float]:

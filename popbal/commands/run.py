@@ -10,8 +10,6 @@ import numpy as np
 
 from popbal.closures import PowerLawScaling, StressScaling
 from popbal.fields.kinematic import KinematicField
-from popbal.mixture import steady_mixture
-from popbal.mixture.outputs import write_mixture_outputs
 from popbal.figure2 import write_figure2
 from popbal.io.intruder_outputs import size_label, write_intruder_outputs
 from popbal.io.metadata import run_metadata
@@ -21,6 +19,8 @@ from popbal.io.state_storage import write_states
 from popbal.io.vtk import write_grid_vtu
 from popbal.io.xdmf import write_time_series
 from popbal.memory import require_grid_memory
+from popbal.mixture import steady_mixture
+from popbal.mixture.outputs import write_mixture_outputs
 from popbal.operator.transport import IntruderTransport
 from popbal.solvers.steady import steady_intruder
 from popbal.solvers.transient import evolve_intruder

@@ -14,8 +14,8 @@ from popbal.commands.common import (
     model_configuration,
 )
 from popbal.io.intruder_outputs import size_label, write_intruder_outputs
-from popbal.io.vtk import write_grid_vtu
 from popbal.io.run_folder import run_folder
+from popbal.io.vtk import write_grid_vtu
 from popbal.operator.transport import IntruderTransport
 from popbal.solvers.results import IntruderDensity
 from popbal.solvers.steady import DEFAULT_ACCURACY, RESOLUTIONS, steady_intruder

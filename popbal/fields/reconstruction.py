@@ -146,7 +146,8 @@ def reconstructed_field(field: KinematicField, x_edges: ArrayLike, z_edges: Arra
     x_edges = RectilinearGrid(x_edges, old.z_edges[:2]).x_edges
     z_edges = RectilinearGrid(old.x_edges[:2], z_edges).z_edges
     _require_target(old, x_edges, z_edges)
-    if x_edges.shape == old.x_edges.shape and z_edges.shape == old.z_edges.shape and np.allclose(x_edges, old.x_edges) and np.allclose(z_edges, old.z_edges):
+    same_x = x_edges.shape == old.x_edges.shape and np.allclose(x_edges, old.x_edges)
+    if same_x and z_edges.shape == old.z_edges.shape and np.allclose(z_edges, old.z_edges):
         return field
     centres_x, centres_z = 0.5 * (x_edges[1:] + x_edges[:-1]), 0.5 * (z_edges[1:] + z_edges[:-1])
     mask = old.mask[np.ix_(_parents(old.x_edges, centres_x), _parents(old.z_edges, centres_z))]

@@ -15,7 +15,7 @@ from popbal.fitting.distances import (
     probability_distance,
 )
 from popbal.fitting.fit import DragRateFit, fit_drag_rate
-from popbal.fitting.observations import OBSERVED_KINDS, ObservedKind, Observations, load_observations
+from popbal.fitting.observations import OBSERVED_KINDS, Observations, ObservedKind, load_observations
 
 __all__ = [
     "DISTANCES",

@@ -25,7 +25,6 @@ from __future__ import annotations
 from typing import Literal, get_args
 
 import numpy as np
-
 from scipy.special import rel_entr
 
 from popbal.checks import require_choice, require_finite

@@ -12,10 +12,10 @@ from __future__ import annotations
 
 import json
 import os
-from xml.etree import ElementTree
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
+from xml.etree import ElementTree
 
 import meshio
 import numpy as np

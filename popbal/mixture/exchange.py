@@ -48,8 +48,8 @@ from typing import Literal, get_args
 
 import numpy as np
 
-from popbal.operator.scharfetter_gummel import FittedCoefficients, fitted_coefficients
 from popbal.mixture.geometry import MixtureGeometry
+from popbal.operator.scharfetter_gummel import FittedCoefficients, fitted_coefficients
 
 #: ``class``: D_k = f_k τ p_k (MODEL.md §4); ``common``: D = τ p_k for every class.
 Diffusion = Literal["class", "common"]

@@ -7,7 +7,6 @@ import scipy.sparse as sp
 
 from popbal.solvers.backends import Factorizer, make_factorizer
 
-
 #: Negative probabilities beyond this fraction of the peak are not round-off.
 NEGATIVE_TOLERANCE = 1e-12
 

@@ -4,26 +4,30 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-
 from typing import Literal, get_args
 
 import numpy as np
 
-from popbal.closures import DEFAULT_CORRELATION_TIME, DEFAULT_DRAG_RATE, Closure, KineticStressSegregation, StressScaling
-from popbal.fields.kinematic import KinematicField
-from popbal.operator.transport import IntruderTransport
 from popbal.checks import require_choice, require_positive
-from popbal.closures import SegregationParameters
+from popbal.closures import (
+    DEFAULT_CORRELATION_TIME,
+    DEFAULT_DRAG_RATE,
+    Closure,
+    KineticStressSegregation,
+    SegregationParameters,
+    StressScaling,
+)
+from popbal.fields.kinematic import KinematicField
 from popbal.fields.reconstruction import reconstructed_field, subdivide_edges
 from popbal.fields.remap import remap_density
+from popbal.operator.transport import IntruderTransport
 from popbal.solvers.accuracy import ErrorEstimate, richardson_estimate
 from popbal.solvers.adaptive import SCHEME_ORDERS, adaptive_steady, solve_on_grid
 from popbal.solvers.arguments import require_field, segregation_parameters, size_ratio_array
 from popbal.solvers.backends import SOLVERS, Solver, choose_solver, make_factorizer
 from popbal.solvers.multilevel import multilevel_stationary_distribution
-from popbal.solvers.stationary import relative_residual, stationary_distribution
 from popbal.solvers.results import IntruderDensity
-
+from popbal.solvers.stationary import relative_residual, stationary_distribution
 
 Resolution = Literal["auto", "field"]
 RESOLUTIONS: tuple[str, ...] = get_args(Resolution)
@@ -126,7 +130,8 @@ def steady_intruder(
     solver = "superlu" if solver in ("auto", "iterative") else solver
     density = np.zeros(field.shape + (ratios.size,))
     residual, elapsed = np.zeros(ratios.size), np.zeros(ratios.size)
-    result = IntruderDensity(field, ratios, params, density, residual, elapsed, {"method": solver, "scheme": scheme, "resolution": resolution, "levels": []}, scalar)
+    info = {"method": solver, "scheme": scheme, "resolution": resolution, "levels": []}
+    result = IntruderDensity(field, ratios, params, density, residual, elapsed, info, scalar)
     for k, ratio in enumerate(ratios):
         start = time.perf_counter()
         if resolution == "auto":

@@ -22,7 +22,6 @@ import shlex
 import sys
 from pathlib import Path
 
-
 from popbal.dem import save_run
 from popbal.dem.chute import Chute, run_chute, steadiness
 
