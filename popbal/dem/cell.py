@@ -37,6 +37,37 @@ GT2_ROWS = 2
 BELTS = ("disks", "gt2")
 
 
+def require_granular_parameters(bed) -> None:
+    """Check the contact and packing parameters shared by the cell and the chute.
+
+    ``bed`` has ``friction``, ``rolling_friction`` (≥ 0), ``tilt`` (degrees, in (0, 90)),
+    ``polydispersity`` (in [0, 0.5)), ``restitution`` (in (0, 1]), ``packing_fraction``
+    (in (0, 0.91)) and ``timestep_fraction`` (in (0, 0.2]); a ``ValueError`` names the first
+    one out of range.
+    """
+    for name in ("friction", "rolling_friction"):
+        if not getattr(bed, name) >= 0:
+            raise ValueError(f"{name} must be ≥ 0, got {getattr(bed, name)!r}")
+    if not 0 < bed.tilt < 90:
+        raise ValueError(f"tilt must lie in (0, 90) degrees, got {bed.tilt!r}")
+    if not 0 <= bed.polydispersity < 0.5:
+        raise ValueError(
+            f"polydispersity must lie in [0, 0.5), got {bed.polydispersity!r}"
+        )
+    if not 0 < bed.restitution <= 1:
+        raise ValueError(
+            f"restitution must lie in (0, 1], got {bed.restitution!r}"
+        )
+    if not 0 < bed.packing_fraction < 0.91:
+        raise ValueError(
+            f"packing_fraction must lie in (0, 0.91), got {bed.packing_fraction!r}"
+        )
+    if not 0 < bed.timestep_fraction <= 0.2:
+        raise ValueError(
+            f"timestep_fraction must lie in (0, 0.2], got {bed.timestep_fraction!r}"
+        )
+
+
 @dataclass(frozen=True)
 class IntruderSet:
     """Identical intruders of one size in a DEM run.
@@ -132,27 +163,7 @@ class DEMCell:
             "stiffness",
         ):
             require_positive(name, getattr(self, name))
-        for name in ("friction", "rolling_friction"):
-            if not getattr(self, name) >= 0:
-                raise ValueError(f"{name} must be ≥ 0, got {getattr(self, name)!r}")
-        if not 0 < self.tilt < 90:
-            raise ValueError(f"tilt must lie in (0, 90) degrees, got {self.tilt!r}")
-        if not 0 <= self.polydispersity < 0.5:
-            raise ValueError(
-                f"polydispersity must lie in [0, 0.5), got {self.polydispersity!r}"
-            )
-        if not 0 < self.restitution <= 1:
-            raise ValueError(
-                f"restitution must lie in (0, 1], got {self.restitution!r}"
-            )
-        if not 0 < self.packing_fraction < 0.91:
-            raise ValueError(
-                f"packing_fraction must lie in (0, 0.91), got {self.packing_fraction!r}"
-            )
-        if not 0 < self.timestep_fraction <= 0.2:
-            raise ValueError(
-                f"timestep_fraction must lie in (0, 0.2], got {self.timestep_fraction!r}"
-            )
+        require_granular_parameters(self)
         if int(self.seed) != self.seed or self.seed < 1:
             raise ValueError(
                 f"seed must be a positive integer (LAMMPS needs one), got {self.seed!r}"

@@ -37,8 +37,8 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from popbal.checks import require_positive
-from popbal.dem.cell import GRAVITY, IntruderSet, _intruder_set
-from popbal.dem.run import RunSamples, advance, atoms, load_lammps
+from popbal.dem.cell import GRAVITY, IntruderSet, _intruder_set, require_granular_parameters
+from popbal.dem.run import RunSamples, advance, atoms, load_lammps, read_deck
 from popbal.dem.sampling import piv_samples
 from popbal.dem.script import BELT as BASE
 from popbal.dem.script import BULK, INTRUDER, contact_model
@@ -111,27 +111,7 @@ class Chute:
             "release_height",
         ):
             require_positive(name, getattr(self, name))
-        for name in ("friction", "rolling_friction"):
-            if not getattr(self, name) >= 0:
-                raise ValueError(f"{name} must be ≥ 0, got {getattr(self, name)!r}")
-        if not 0 < self.tilt < 90:
-            raise ValueError(f"tilt must lie in (0, 90) degrees, got {self.tilt!r}")
-        if not 0 <= self.polydispersity < 0.5:
-            raise ValueError(
-                f"polydispersity must lie in [0, 0.5), got {self.polydispersity!r}"
-            )
-        if not 0 < self.restitution <= 1:
-            raise ValueError(
-                f"restitution must lie in (0, 1], got {self.restitution!r}"
-            )
-        if not 0 < self.packing_fraction < 0.91:
-            raise ValueError(
-                f"packing_fraction must lie in (0, 0.91), got {self.packing_fraction!r}"
-            )
-        if not 0 < self.timestep_fraction <= 0.2:
-            raise ValueError(
-                f"timestep_fraction must lie in (0, 0.2], got {self.timestep_fraction!r}"
-            )
+        require_granular_parameters(self)
         if int(self.seed) != self.seed or self.seed < 1:
             raise ValueError(f"seed must be a positive integer, got {self.seed!r}")
         object.__setattr__(
@@ -521,13 +501,7 @@ def run_chute(
         start = time.perf_counter()
         lmp = lammps(cmdargs=["-log", str(workdir / "log.lammps"), "-screen", "none"])
         try:
-            cwd = os.getcwd()
-            os.chdir(workdir)
-            try:
-                lmp.file(CHUTE_INPUT)
-            finally:
-                os.chdir(cwd)
-            n_atoms = int(lmp.get_natoms())
+            n_atoms = read_deck(lmp, workdir, CHUTE_INPUT)
             bar = tqdm(
                 total=spin_up + duration,
                 disable=not progress,

@@ -200,13 +200,7 @@ def run_cell(
         start = time.perf_counter()
         lmp = lammps(cmdargs=["-log", str(workdir / "log.lammps"), "-screen", "none"])
         try:
-            cwd = os.getcwd()
-            os.chdir(workdir)  # the deck reads its data file by relative name
-            try:
-                lmp.file(INPUT_NAME)
-            finally:
-                os.chdir(cwd)
-            n_atoms = int(lmp.get_natoms())
+            n_atoms = read_deck(lmp, workdir, INPUT_NAME)
             bar = tqdm(
                 total=spin_up + duration,
                 disable=not progress,
@@ -269,6 +263,18 @@ def run_cell(
         atom_steps_per_second=n_atoms * done / wall,
         input_deck=input_deck(cell),
     )
+
+
+def read_deck(lmp, workdir: Path, input_name: str) -> int:
+    """Run the LAMMPS input ``workdir/input_name`` from inside ``workdir`` (the deck reads its
+    data file by relative name) and return the number of atoms it created."""
+    cwd = os.getcwd()
+    os.chdir(workdir)
+    try:
+        lmp.file(input_name)
+    finally:
+        os.chdir(cwd)
+    return int(lmp.get_natoms())
 
 
 def advance(
