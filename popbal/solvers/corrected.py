@@ -39,10 +39,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.linalg import LinearOperator, gmres
 
 from popbal.operator.transport import TransferRates
 from popbal.solvers.backends import Factorizer, make_factorizer
-from popbal.solvers.stationary import stationary_distribution
+from popbal.solvers.stationary import factorize_reduced, pinned_mass, reduced_system, stationary_distribution
 
 #: Cap of the correction flow, as a multiple of the face's exponentially fitted gross flow.
 CORRECTION_CAP = 1.0
@@ -50,6 +52,8 @@ CORRECTION_CAP = 1.0
 PICARD_TOLERANCE = 1e-4
 #: At most this many Picard steps.
 MAX_PICARD_STEPS = 60
+#: Relative residual of the inexact (GMRES) solves of the Picard steps.
+INNER_TOLERANCE = 1e-10
 #: Number of earlier steps combined by Anderson acceleration.
 ANDERSON_DEPTH = 4
 
@@ -141,7 +145,7 @@ def corrected_stationary_distribution(
         mass = np.asarray(initial, dtype=float) / np.sum(initial)
     tiny = np.finfo(float).tiny
 
-    def picard_map(m: np.ndarray) -> tuple[np.ndarray, object, float]:
+    def effective_generator(m: np.ndarray) -> tuple[sp.csc_matrix, float]:
         m_lower, m_upper = m[lower], m[upper]
         correction = extra_forward * m_lower - extra_backward * m_upper
         # the donor is the cell the correction flows out of; its extra rate is at most cap · total_rate
@@ -151,11 +155,36 @@ def corrected_stationary_distribution(
         forward = low.forward + np.where(correction > 0, correction / np.maximum(m_lower, tiny), 0.0)
         backward = low.backward + np.where(correction < 0, -correction / np.maximum(m_upper, tiny), 0.0)
         generator = TransferRates(low.lower, low.upper, forward, backward, low.n_cells).generator(active)
-        return stationary_distribution(generator, lu, pin=int(np.argmax(m))), generator, saturated
+        return generator, saturated
+
+    # Picard steps solve their M-matrix system by GMRES preconditioned with the factors of an
+    # earlier step (refactorised when GMRES stalls); the returned mass is an exact LU solve.
+    pin = int(np.argmax(mass))
+    factors, guess = None, None
+
+    def picard_map(m: np.ndarray) -> tuple[np.ndarray, sp.csc_matrix, float]:
+        nonlocal factors, guess
+        generator, saturated = effective_generator(m)
+        if generator.shape[0] == 1:
+            return np.ones(1), generator, saturated
+        reduced, rhs, keep = reduced_system(generator, pin)
+        solution = None
+        if factors is not None:
+            preconditioner = LinearOperator(reduced.shape, matvec=factors.solve)
+            solution, info = gmres(reduced, rhs, x0=guess, M=preconditioner, rtol=INNER_TOLERANCE, atol=0.0, restart=30, maxiter=2)
+            if info != 0:
+                solution = None
+        if solution is None:
+            factors = factorize_reduced(generator, reduced, lu)
+            solution = factors.solve(rhs)
+        guess = solution
+        image = pinned_mass(solution, keep, pin)
+        return np.maximum(image, 0.0) / np.maximum(image, 0.0).sum(), generator, saturated
 
     values: list[np.ndarray] = []
     residuals: list[np.ndarray] = []
     change, iterations = np.inf, 0
+    generator = None
     for iterations in range(1, max_iterations + 1):
         image, generator, capped = picard_map(mass)
         residual = image - mass
@@ -163,7 +192,6 @@ def corrected_stationary_distribution(
         if history is not None:
             history.append(change)
         if change < tolerance:
-            mass = image
             break
         if residuals and change > float(np.abs(residuals[-1]).sum()):
             # the accelerated step made things worse: restart from a plain Picard step
@@ -176,6 +204,6 @@ def corrected_stationary_distribution(
         # the map's input must be positive; its output always is
         mass = np.maximum(mass, tiny)
         mass /= mass.sum()
-    else:
-        mass = image
+    # the answer: the exact stationary vector of the last positive generator (one LU)
+    mass = stationary_distribution(generator, lu, pin=int(np.argmax(image)))
     return CorrectedSolve(mass, iterations, change, capped, generator)

@@ -57,6 +57,36 @@ def stationary_distribution(generator: sp.csc_matrix, lu: Factorizer | None = No
     return mass
 
 
+def reduced_system(generator: sp.csc_matrix, pin: int) -> tuple[sp.csc_matrix, np.ndarray, np.ndarray]:
+    """The system ``A y = b`` for the other cells when ``m_pin = 1``: ``A`` (CSC), ``b`` and their indices."""
+    n = generator.shape[0]
+    keep = np.concatenate((np.arange(pin), np.arange(pin + 1, n)))
+    return generator[keep][:, keep].tocsc(), -generator[keep, pin].toarray().ravel(), keep
+
+
+def pinned_mass(solution: np.ndarray, keep: np.ndarray, pin: int) -> np.ndarray:
+    """Normalised probabilities from the reduced solution (``m_pin = 1``)."""
+    mass = np.empty(keep.size + 1)
+    mass[keep] = solution
+    mass[pin] = 1.0
+    if not np.all(np.isfinite(mass)):
+        raise IllConditionedSteadyState(
+            f"the steady solve overflowed: the density spans more than the float64 range; {_STRONG_DRIFT}"
+        )
+    return mass / mass.sum()
+
+
+def factorize_reduced(generator: sp.csc_matrix, reduced: sp.csc_matrix, lu: Factorizer):
+    """Factors of the reduced matrix, or :class:`IllConditionedSteadyState` if it is singular."""
+    try:
+        return lu.factorize(reduced)
+    except RuntimeError as error:  # SuperLU: "Factor is exactly singular"
+        traps = int(np.sum(generator.diagonal() == 0))
+        raise IllConditionedSteadyState(
+            f"the steady system is singular ({error}): {traps} cells have no outflow at all, because {_STRONG_DRIFT}"
+        ) from error
+
+
 def pinned_solution(generator: sp.csc_matrix, lu: Factorizer, pin: int) -> np.ndarray:
     """Probabilities with ``Q m = 0`` from the reduced system that imposes ``m_pin = 1``, normalised.
 
@@ -73,24 +103,7 @@ def pinned_solution(generator: sp.csc_matrix, lu: Factorizer, pin: int) -> np.nd
     IllConditionedSteadyState
         If the reduced matrix is singular or the solution overflows.
     """
-    n = generator.shape[0]
-    if n == 1:
+    if generator.shape[0] == 1:
         return np.ones(1)
-    keep = np.concatenate((np.arange(pin), np.arange(pin + 1, n)))
-    reduced = generator[keep][:, keep]
-    rhs = -generator[keep, pin].toarray().ravel()
-    try:
-        solution = lu.factorize(reduced).solve(rhs)
-    except RuntimeError as error:  # SuperLU: "Factor is exactly singular"
-        traps = int(np.sum(generator.diagonal() == 0))
-        raise IllConditionedSteadyState(
-            f"the steady system is singular ({error}): {traps} cells have no outflow at all, because {_STRONG_DRIFT}"
-        ) from error
-    mass = np.empty(n)
-    mass[keep] = solution
-    mass[pin] = 1.0
-    if not np.all(np.isfinite(mass)):
-        raise IllConditionedSteadyState(
-            f"the steady solve overflowed: the density spans more than the float64 range; {_STRONG_DRIFT}"
-        )
-    return mass / mass.sum()
+    reduced, rhs, keep = reduced_system(generator, pin)
+    return pinned_mass(factorize_reduced(generator, reduced, lu).solve(rhs), keep, pin)
