@@ -20,7 +20,9 @@ fitted rates. The Picard iteration
 .. math::
     m_{k+1} = \operatorname{stat}\bigl(Q_e + Q_C(m_k)\bigr)
 
-solves one M-matrix system per step.
+solves one M-matrix system per step: by GMRES preconditioned with the LU factors
+of an earlier step (refactorised when GMRES stalls), and at the end exactly, by
+one LU of the last generator, whose stationary vector is the answer.
 
 **Why the result is a probability distribution.** Every generator of the
 iteration has non-negative off-diagonal rates (exponential fitting's plus a
