@@ -14,6 +14,11 @@ pytest.importorskip("h5netcdf")
 from distributed import Client, LocalCluster  # noqa: E402
 
 from popbal import perpetual_avalanche, steady_intruder  # noqa: E402
+
+#: Sweep options of these tests: no progress bar, each point on the field's grid.
+FAST = {"progress": False, "resolution": "field"}
+#: What ``run_sweep(..., resolution="field")`` solves at each point.
+FIELD_GRID = {"resolution": "field", "scheme": "exponential_fitting", "estimate_error": False}
 from popbal.cli import main  # noqa: E402
 from popbal.commands import sweep as sweep_command  # noqa: E402
 from popbal.commands.sweep import value_list  # noqa: E402
@@ -48,15 +53,22 @@ def assert_matches_serial_solves(dataset: xr.Dataset, field, c_values=C_VALUES) 
     for ratio in dataset.size_ratio.values:
         for c in c_values:
             for tau in dataset.tau.values:
-                serial = steady_intruder(field, float(ratio), c=float(c), tau=float(tau))
+                serial = steady_intruder(field, float(ratio), c=float(c), tau=float(tau), **FIELD_GRID)
                 point = dataset.sel(size_ratio=ratio, c=c, tau=tau)
                 assert np.array_equal(point["density"].values, serial.density)
                 assert point["residual"].item() == serial.residual[0]
 
 
+def test_converged_points_by_default_match_serial_solves(field, client, tmp_path) -> None:
+    result = run_sweep(field, [2.1], [22.0], [0.05], tmp_path / "auto.nc", client=client, progress=False)
+    serial = steady_intruder(field, 2.1, tau=0.05)
+    assert np.array_equal(result.dataset.density.squeeze().values, serial.density)
+    assert result.dataset.attrs["closure"] == "fick" and '"resolution": "auto"' in result.dataset.attrs["popbal_metadata"]
+
+
 def test_default_local_cluster_matches_serial_solves_bit_for_bit(field, tmp_path) -> None:
     # the default path: a new LocalCluster of worker processes, so fields and results are pickled
-    result = run_sweep(field, RATIOS, C_VALUES, TAU_VALUES, tmp_path / "sweep.nc", progress=False)
+    result = run_sweep(field, RATIOS, C_VALUES, TAU_VALUES, tmp_path / "sweep.nc", **FAST)
     assert (result.computed, result.reused) == (8, 0)
     stored = xr.load_dataset(result.path, engine="h5netcdf")
     assert stored["density"].dims == ("size_ratio", "c", "tau", "x", "z")
@@ -70,20 +82,20 @@ def test_default_local_cluster_matches_serial_solves_bit_for_bit(field, tmp_path
 
 def test_resume_recomputes_only_missing_points(field, client, cluster, tmp_path) -> None:
     out, work = tmp_path / "sweep.nc", tmp_path / "points"
-    first = run_sweep(field, RATIOS, C_VALUES[:1], TAU_VALUES, out, work_dir=work, client=client, progress=False)
+    first = run_sweep(field, RATIOS, C_VALUES[:1], TAU_VALUES, out, work_dir=work, client=client, **FAST)
     assert (first.computed, first.reused) == (4, 0)
     # a sweep interrupted after the first c value: extending it solves only the new points
-    extended = run_sweep(field, RATIOS, C_VALUES, TAU_VALUES, out, work_dir=work, scheduler=cluster.scheduler_address, progress=False)
+    extended = run_sweep(field, RATIOS, C_VALUES, TAU_VALUES, out, work_dir=work, scheduler=cluster.scheduler_address, **FAST)
     assert (extended.computed, extended.reused) == (4, 4)
     assert_matches_serial_solves(extended.dataset, field)
     # nothing left to do: no cluster is contacted (the address is unreachable)
-    again = run_sweep(field, RATIOS, C_VALUES, TAU_VALUES, out, work_dir=work, scheduler="tcp://127.0.0.1:9", progress=False)
+    again = run_sweep(field, RATIOS, C_VALUES, TAU_VALUES, out, work_dir=work, scheduler="tcp://127.0.0.1:9", **FAST)
     assert (again.computed, again.reused) == (0, 8)
     assert again.dataset["density"].equals(extended.dataset["density"])
     lost = sorted(work.glob("point-*.npz"))[:3]
     for path in lost:
         path.unlink()
-    resumed = run_sweep(field, RATIOS, C_VALUES, TAU_VALUES, out, work_dir=work, client=client, progress=False)
+    resumed = run_sweep(field, RATIOS, C_VALUES, TAU_VALUES, out, work_dir=work, client=client, **FAST)
     assert (resumed.computed, resumed.reused) == (3, 5)
     assert resumed.dataset["density"].equals(extended.dataset["density"])
 
@@ -100,10 +112,10 @@ def test_interrupted_sweep_keeps_finished_points(field, client, tmp_path, monkey
 
     monkeypatch.setattr(sweep_module, "write_point", write_then_interrupt)
     with pytest.raises(RunInterrupted, match=f"kept 3 of 8 points in {tmp_path / 's-points'}; run the same sweep"):
-        run_sweep(field, RATIOS, C_VALUES, TAU_VALUES, tmp_path / "s.nc", client=client, progress=False)
+        run_sweep(field, RATIOS, C_VALUES, TAU_VALUES, tmp_path / "s.nc", client=client, **FAST)
     monkeypatch.undo()
     assert not (tmp_path / "s.nc").exists() and len(list((tmp_path / "s-points").glob("*.npz"))) == 3
-    resumed = run_sweep(field, RATIOS, C_VALUES, TAU_VALUES, tmp_path / "s.nc", client=client, progress=False)
+    resumed = run_sweep(field, RATIOS, C_VALUES, TAU_VALUES, tmp_path / "s.nc", client=client, **FAST)
     assert (resumed.computed, resumed.reused) == (5, 3)
     assert_matches_serial_solves(resumed.dataset, field)
 
@@ -111,7 +123,7 @@ def test_interrupted_sweep_keeps_finished_points(field, client, tmp_path, monkey
 @pytest.mark.parametrize("damage", ["empty", "truncated", "wrong grid"])
 def test_damaged_point_file_is_named_then_recomputed(damage, field, client, tmp_path) -> None:
     out, work = tmp_path / "sweep.nc", tmp_path / "points"
-    first = run_sweep(field, RATIOS, C_VALUES[:1], TAU_VALUES[:1], out, work_dir=work, client=client, progress=False)
+    first = run_sweep(field, RATIOS, C_VALUES[:1], TAU_VALUES[:1], out, work_dir=work, client=client, **FAST)
     damaged = sorted(work.glob("point-*.npz"))[0]
     if damage == "empty":
         damaged.write_bytes(b"")
@@ -120,18 +132,18 @@ def test_damaged_point_file_is_named_then_recomputed(damage, field, client, tmp_
     else:
         np.savez(damaged, density=np.ones((3, 3)), residual=0.0, solve_time=0.0, peak_x=0.0, peak_z=0.0)
     with pytest.warns(DamagedPointFile, match=f"sweep point file {damaged} is damaged .*; recomputing it"):
-        again = run_sweep(field, RATIOS, C_VALUES[:1], TAU_VALUES[:1], out, work_dir=work, client=client, progress=False)
+        again = run_sweep(field, RATIOS, C_VALUES[:1], TAU_VALUES[:1], out, work_dir=work, client=client, **FAST)
     assert (again.computed, again.reused) == (1, 1)
     assert again.dataset["density"].equals(first.dataset["density"])
 
 
 def test_several_fields_share_one_dataset(field, client, tmp_path) -> None:
     steeper = perpetual_avalanche((31, 6), beta=3.0)
-    result = run_sweep({"paper": field, "steeper": steeper}, [2.1], [22.0], [1e-3], tmp_path / "s.nc", client=client, progress=False)
+    result = run_sweep({"paper": field, "steeper": steeper}, [2.1], [22.0], [1e-3], tmp_path / "s.nc", client=client, **FAST)
     density = result.dataset["density"]
     assert density.dims == ("field", "size_ratio", "c", "tau", "x", "z") and list(result.dataset.field.values) == ["paper", "steeper"]
     for label, kinematics in (("paper", field), ("steeper", steeper)):
-        assert np.array_equal(density.sel(field=label).squeeze().values, steady_intruder(kinematics, 2.1).density)
+        assert np.array_equal(density.sel(field=label).squeeze().values, steady_intruder(kinematics, 2.1, **FIELD_GRID).density)
     with pytest.raises(ValueError, match="field 'fine' is on a different grid"):
         run_sweep({"paper": field, "fine": perpetual_avalanche((62, 12))}, [2.1], [22.0], [1e-3], tmp_path / "x.nc", client=client)
 
@@ -156,7 +168,8 @@ def test_sweep_rejects_bad_input(field, tmp_path, change, message) -> None:
 def test_popbal_sweep_on_a_running_scheduler(cluster, tmp_path, monkeypatch, capsys) -> None:
     monkeypatch.setattr("popbal.cli.COMMANDS", (sweep_command,))
     out = tmp_path / "run"
-    argv = ["sweep", "--grid", "31x6", "--ratio", "2.1", "--c", "10:40:3", "--scheduler", cluster.scheduler_address, "--out", str(out)]
+    argv = ["sweep", "--grid", "31x6", "--ratio", "2.1", "--c", "10:40:3", "--resolution", "field",
+            "--scheduler", cluster.scheduler_address, "--out", str(out)]
     assert main(argv + ["--no-progress"]) == 0
     assert "3 points solved, 0 reused" in capsys.readouterr().out
     stored = xr.load_dataset(out / "sweep.nc", engine="h5netcdf")

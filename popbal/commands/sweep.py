@@ -9,6 +9,7 @@ import numpy as np
 
 from popbal.closures import CLOSURES, DEFAULT_CORRELATION_TIME, DEFAULT_DRAG_RATE
 from popbal.commands.common import add_field_arguments, add_ratio_argument, load_kinematics, positive_list
+from popbal.solvers.steady import RESOLUTIONS
 from popbal.sweep.connection import DEFAULT_CONNECT_TIMEOUT
 
 
@@ -38,6 +39,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help=f"correlation times τ, s, as --c (default {DEFAULT_CORRELATION_TIME:g})",
     )
     parser.add_argument("--closure", choices=CLOSURES, default="fick", help="diffusion closure (default %(default)s)")
+    parser.add_argument(
+        "--resolution", choices=RESOLUTIONS, default="auto",
+        help="each point converged on its own grid (auto, default) or on the field's grid (field: fast, first order)",
+    )
     add_field_arguments(parser)
     parser.add_argument(
         "--scheduler", metavar="ADDRESS", help="run on the Dask scheduler at ADDRESS (default: a new LocalCluster)"
@@ -67,6 +72,7 @@ def run(args: argparse.Namespace) -> int:
         args.tau,
         args.out / "sweep.nc",
         closure=args.closure,
+        resolution=args.resolution,
         scheduler=args.scheduler,
         connect_timeout=args.scheduler_timeout,
         n_workers=args.workers,

@@ -67,14 +67,16 @@ def field_fingerprint(field: KinematicField) -> str:
     return digest.hexdigest()
 
 
-def point_path(work_dir: Path, fingerprint: str, closure: Closure, size_ratio: float, c: float, tau: float) -> Path:
+def point_path(
+    work_dir: Path, fingerprint: str, closure: Closure, size_ratio: float, c: float, tau: float, resolution: str = "auto"
+) -> Path:
     """File of one point: ``point-<hash>.npz`` with a hash of its field and exact parameters."""
-    key = json.dumps([fingerprint, closure, float(size_ratio).hex(), float(c).hex(), float(tau).hex()])
+    key = json.dumps([fingerprint, closure, float(size_ratio).hex(), float(c).hex(), float(tau).hex(), resolution])
     return work_dir / f"point-{hashlib.sha256(key.encode()).hexdigest()[:32]}.npz"
 
 
 def solve_point(
-    field: KinematicField, size_ratio: float, c: float, tau: float, closure: Closure
+    field: KinematicField, size_ratio: float, c: float, tau: float, closure: Closure, resolution: str = "auto"
 ) -> dict[str, np.ndarray]:
     """The steady density of one intruder and its scalars: what a worker runs.
 
@@ -83,7 +85,8 @@ def solve_point(
     dict
         ``density`` (nx, nz) in 1/m², and the scalars of :data:`POINT_SCALARS`.
     """
-    result = steady_intruder(field, size_ratio, c=c, tau=tau, closure=closure)
+    options = {"resolution": "field", "scheme": "exponential_fitting", "estimate_error": False} if resolution == "field" else {}
+    result = steady_intruder(field, size_ratio, c=c, tau=tau, closure=closure, **options)
     peak_x, peak_z = peak_location(field.grid, result.density)
     scalars = {"residual": result.residual[0], "solve_time": result.solve_time[0], "peak_x": peak_x, "peak_z": peak_z}
     return {"density": result.density, **{name: np.float64(value) for name, value in scalars.items()}}

@@ -28,6 +28,7 @@ from popbal.io.atomic import write_atomic
 from popbal.io.metadata import METADATA_NAME, metadata_json, run_metadata
 from popbal.io.run_folder import RunInterrupted, require_writable_folder
 from popbal.solvers.arguments import require_field
+from popbal.solvers.steady import RESOLUTIONS, Resolution
 from popbal.sweep.connection import DEFAULT_CONNECT_TIMEOUT, require_scheduler
 from popbal.sweep.points import (
     POINT_SCALARS,
@@ -83,6 +84,7 @@ def run_sweep(
     out: str | os.PathLike,
     *,
     closure: Closure = "fick",
+    resolution: Resolution = "auto",
     work_dir: str | os.PathLike | None = None,
     client: Client | None = None,
     scheduler: str | None = None,
@@ -102,6 +104,10 @@ def run_sweep(
     out : path-like
         NetCDF file of the assembled dataset, written atomically.
     closure : {"fick", "ito"}
+    resolution : {"auto", "field"}
+        Each point converged on its own grid (default) or solved on the field's grid by
+        exponential fitting (fast, first order); see :func:`popbal.steady_intruder`.
+        Part of each point's key, so the two kinds never mix.
     work_dir : path-like, optional
         Directory of the per-point files (default ``<out stem>-points`` beside ``out``).
         Points already there are not recomputed.
@@ -131,6 +137,7 @@ def run_sweep(
     """
     _require_dependencies()
     require_choice("closure", closure, CLOSURES)
+    require_choice("resolution", resolution, RESOLUTIONS)
     if client is not None and scheduler is not None:
         raise ValueError("give either client or scheduler, not both")
     if isinstance(n_workers, bool) or not isinstance(n_workers, int) or n_workers < 1:
@@ -148,7 +155,7 @@ def run_sweep(
     work.mkdir(parents=True, exist_ok=True)
     fingerprints = {label: field_fingerprint(field) for label, field in labelled.items()}
     points = [
-        SweepPoint((f, i, j, k), label, ratio, c, tau, point_path(work, fingerprints[label], closure, ratio, c, tau))
+        SweepPoint((f, i, j, k), label, ratio, c, tau, point_path(work, fingerprints[label], closure, ratio, c, tau, resolution))
         for (f, label), (i, ratio), (j, c), (k, tau) in itertools.product(
             enumerate(labelled), *(enumerate(values.tolist()) for values in axes.values())
         )
@@ -158,13 +165,13 @@ def run_sweep(
     if pending:
         try:
             with _connect(client, scheduler, connect_timeout, n_workers, processes) as active:
-                _solve(active, labelled, pending, closure, progress)
+                _solve(active, labelled, pending, closure, resolution, progress)
         except KeyboardInterrupt:
             kept = sum(point.path.is_file() for point in points)
             raise RunInterrupted(
                 f"kept {kept} of {len(points)} points in {work}; run the same sweep again to resume"
             ) from None
-    dataset = _assemble(labelled, axes, points, closure)
+    dataset = _assemble(labelled, axes, points, closure, resolution)
     dataset = dataset.isel(field=0, drop=True) if single else dataset
     write_atomic(out, lambda temporary: dataset.to_netcdf(temporary, engine="h5netcdf"))
     return SweepResult(dataset, out, computed=len(pending), reused=len(points) - len(pending))
@@ -236,7 +243,12 @@ def _connect(
 
 
 def _solve(
-    client: Client, fields: dict[str, KinematicField], pending: list[SweepPoint], closure: Closure, progress: bool
+    client: Client,
+    fields: dict[str, KinematicField],
+    pending: list[SweepPoint],
+    closure: Closure,
+    resolution: Resolution,
+    progress: bool,
 ) -> None:
     """Solve the pending points on the cluster, storing each as soon as it finishes."""
     from distributed import as_completed
@@ -244,7 +256,8 @@ def _solve(
     # fresh keys (no hashing), so that a resumed sweep never meets the cancelled tasks of an interrupted one
     shared = {label: client.scatter(field, broadcast=True, hash=False) for label, field in fields.items()}
     futures = {
-        client.submit(solve_point, shared[p.field], p.size_ratio, p.c, p.tau, closure, pure=False): p for p in pending
+        client.submit(solve_point, shared[p.field], p.size_ratio, p.c, p.tau, closure, resolution, pure=False): p
+        for p in pending
     }
     try:
         for future in tqdm(as_completed(futures), total=len(futures), desc="sweep", unit="point", disable=not progress):
@@ -256,7 +269,11 @@ def _solve(
 
 
 def _assemble(
-    fields: dict[str, KinematicField], axes: dict[str, np.ndarray], points: list[SweepPoint], closure: Closure
+    fields: dict[str, KinematicField],
+    axes: dict[str, np.ndarray],
+    points: list[SweepPoint],
+    closure: Closure,
+    resolution: Resolution,
 ) -> xr.Dataset:
     """One dataset of all points, read from their files."""
     import xarray as xr
@@ -288,6 +305,7 @@ def _assemble(
         "x_edges": ("x_edge", grid.x_edges, {"units": "m"}),
         "z_edges": ("z_edge", grid.z_edges, {"units": "m"}),
     }
-    configuration = {"command": "sweep", "closure": closure, **{name: values.tolist() for name, values in axes.items()}}
+    axis_values = {name: values.tolist() for name, values in axes.items()}
+    configuration = {"command": "sweep", "closure": closure, "resolution": resolution, **axis_values}
     metadata = run_metadata(configuration, {label: field.metadata for label, field in fields.items()})
     return xr.Dataset(data_vars, coords, attrs={METADATA_NAME: metadata_json(metadata), "closure": closure})
