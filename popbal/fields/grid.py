@@ -11,6 +11,17 @@ from scipy import ndimage
 from popbal.checks import require_finite, require_shape
 
 
+def require_edges(name: str, values) -> np.ndarray:
+    """Cell edges as a float array: 1D, at least 2, finite and strictly increasing (m)."""
+    edges = np.array(values, dtype=float)
+    if edges.ndim != 1 or edges.size < 2:
+        raise ValueError(f"{name} must be a 1D array of at least 2 edges, got shape {edges.shape}")
+    require_finite(name, edges)
+    if np.any(np.diff(edges) <= 0):
+        raise ValueError(f"{name} must be strictly increasing")
+    return edges
+
+
 @dataclass(frozen=True, eq=False)
 class OpenFaces:
     """The open faces of a grid as a flat list (x-faces first, then z-faces).
@@ -76,12 +87,7 @@ class RectilinearGrid:
 
     def __post_init__(self) -> None:
         for name in ("x_edges", "z_edges"):
-            edges = np.asarray(getattr(self, name), dtype=float)
-            if edges.ndim != 1 or edges.size < 2:
-                raise ValueError(f"{name} must be a 1D array of at least 2 edges, got shape {edges.shape}")
-            require_finite(name, edges)
-            if np.any(np.diff(edges) <= 0):
-                raise ValueError(f"{name} must be strictly increasing")
+            edges = require_edges(name, getattr(self, name))
             edges.setflags(write=False)
             object.__setattr__(self, name, edges)
         shape = (self.x_edges.size - 1, self.z_edges.size - 1)

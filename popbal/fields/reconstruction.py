@@ -27,16 +27,8 @@ from numpy.typing import ArrayLike
 from scipy import ndimage
 from scipy.interpolate import RectBivariateSpline
 
-from popbal.fields.grid import RectilinearGrid
+from popbal.fields.grid import RectilinearGrid, require_edges
 from popbal.fields.kinematic import KinematicField
-
-
-def subdivision_factors(values: ArrayLike, n: int, name: str) -> np.ndarray:
-    """Validated integer factors (≥ 1), one per data cell along an axis."""
-    factors = np.asarray(values)
-    if factors.shape != (n,) or not np.issubdtype(factors.dtype, np.integer) or np.any(factors < 1):
-        raise ValueError(f"{name} must be {n} integers ≥ 1 (one per data cell), got {values!r}")
-    return factors.astype(int)
 
 
 def subdivide_edges(edges: np.ndarray, factors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -143,8 +135,7 @@ def reconstructed_field(field: KinematicField, x_edges: ArrayLike, z_edges: Arra
     True
     """
     old = field.grid
-    x_edges = RectilinearGrid(x_edges, old.z_edges[:2]).x_edges
-    z_edges = RectilinearGrid(old.x_edges[:2], z_edges).z_edges
+    x_edges, z_edges = require_edges("x_edges", x_edges), require_edges("z_edges", z_edges)
     _require_target(old, x_edges, z_edges)
     same_x = x_edges.shape == old.x_edges.shape and np.allclose(x_edges, old.x_edges)
     if same_x and z_edges.shape == old.z_edges.shape and np.allclose(z_edges, old.z_edges):

@@ -13,17 +13,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import ArrayLike
 
-from popbal.checks import require_finite
-
-
-def _edges(name: str, values: ArrayLike) -> np.ndarray:
-    edges = np.asarray(values, dtype=float)
-    if edges.ndim != 1 or edges.size < 2:
-        raise ValueError(f"{name} must be a 1D array of at least 2 edges, got shape {edges.shape}")
-    require_finite(name, edges)
-    if np.any(np.diff(edges) <= 0):
-        raise ValueError(f"{name} must be strictly increasing")
-    return edges
+from popbal.fields.grid import require_edges
 
 
 def overlap_matrix(source_edges: ArrayLike, destination_edges: ArrayLike) -> sp.csr_matrix:
@@ -39,8 +29,8 @@ def overlap_matrix(source_edges: ArrayLike, destination_edges: ArrayLike) -> sp.
     csr_matrix, shape (n_dst, n_src)
         Column j sums to the fraction of source cell j inside the destination range.
     """
-    src = _edges("source edges", source_edges)
-    dst = _edges("destination edges", destination_edges)
+    src = require_edges("source edges", source_edges)
+    dst = require_edges("destination edges", destination_edges)
     points = np.union1d(src, dst)
     left, right = points[:-1], points[1:]
     middle = 0.5 * (left + right)
@@ -82,8 +72,8 @@ def remap_density(
     array([[2.]])
     """
     density = np.asarray(density, dtype=float)
-    x_src, z_src = _edges("x_edges", x_edges), _edges("z_edges", z_edges)
-    x_dst, z_dst = _edges("new_x_edges", new_x_edges), _edges("new_z_edges", new_z_edges)
+    x_src, z_src = require_edges("x_edges", x_edges), require_edges("z_edges", z_edges)
+    x_dst, z_dst = require_edges("new_x_edges", new_x_edges), require_edges("new_z_edges", new_z_edges)
     if density.shape != (x_src.size - 1, z_src.size - 1):
         raise ValueError(f"density has shape {density.shape}, the source grid {(x_src.size - 1, z_src.size - 1)}")
     mass = density * np.outer(np.diff(x_src), np.diff(z_src))

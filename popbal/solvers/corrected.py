@@ -180,8 +180,8 @@ def corrected_stationary_distribution(
             factors = factorize_reduced(generator, reduced, lu)
             solution = factors.solve(rhs)
         guess = solution
-        image = pinned_mass(solution, keep, pin)
-        return np.maximum(image, 0.0) / np.maximum(image, 0.0).sum(), generator, saturated
+        image = np.maximum(pinned_mass(solution, keep, pin), 0.0)  # GMRES round-off can dip below zero
+        return image / image.sum(), generator, saturated
 
     values: list[np.ndarray] = []
     residuals: list[np.ndarray] = []
