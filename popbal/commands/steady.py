@@ -64,6 +64,7 @@ def run(args: argparse.Namespace) -> int:
             "command": "steady", "size_ratios": list(args.ratio), "accuracy": args.accuracy,
             "resolution": args.resolution, **model_configuration(args),
         }
+        metadata = folder_metadata(folder, configuration, field)
         summary = write_intruder_outputs(
             folder.path,
             field,
@@ -71,7 +72,7 @@ def run(args: argparse.Namespace) -> int:
             [result.select(k) for k in range(result.size_ratios.size)],
             [transport.cell_drift(r, result.params) for r in result.size_ratios],
             [_size_record(result, k) for k in range(result.size_ratios.size)],
-            folder_metadata(folder, configuration, field),
+            metadata,
             title="steady state",
             stem="steady",
         )
@@ -81,7 +82,7 @@ def run(args: argparse.Namespace) -> int:
                 folder.path / f"steady_{size_label(ratio)}_solution_grid.vtu",
                 grid,
                 {"density": result.native_densities[k], "mask": grid.mask.astype(float)},
-                metadata={**folder_metadata(folder, configuration, field), **summary["sizes"][k]},
+                metadata={**metadata, **summary["sizes"][k]},
             )
     for entry in summary["sizes"]:
         error = entry["error_estimate"]
