@@ -6,7 +6,11 @@ from collections.abc import Callable
 
 import numpy as np
 
-from popbal import KinematicField, RectilinearGrid
+from popbal import KinematicField, KineticStressSegregation, RectilinearGrid
+
+#: The closure the exact states of the tests are written for (large grains towards lower kinetic
+#: stress, ``û = −(1 − f)∇·K/c``); the default's sign is tested separately (test_closures).
+LOWER = KineticStressSegregation("lower")
 
 
 def column_field(pressure: Callable[[np.ndarray], np.ndarray], n: int, depth: float = 0.1) -> KinematicField:

@@ -20,9 +20,10 @@ from popbal import (
 
 def test_harmonic_scaling_and_velocity_sign() -> None:
     assert HarmonicScaling()(2.0, 1.0) == 0.5
-    # large grains (f < 1) move down the kinetic-pressure gradient, small ones up it
+    # the default (the paper's text, as the DEM cell measures it): large grains (f < 1) move
+    # up the kinetic-pressure gradient, small ones down it
     gradient = np.array([1.0])
-    assert segregation_velocity(gradient, 0.5, 22.0)[0] < 0 < segregation_velocity(gradient, 2.0, 22.0)[0]
+    assert segregation_velocity(gradient, 2.0, 22.0)[0] < 0 < segregation_velocity(gradient, 0.5, 22.0)[0]
     assert segregation_velocity(gradient, 1.0, 22.0)[0] == 0.0
     assert diffusivity(np.array([2e-3]), 0.5, 1e-3)[0] == pytest.approx(1e-6)
 
@@ -68,8 +69,8 @@ def test_steady_intruder_rejects_non_fields() -> None:
 
 @pytest.mark.parametrize("towards, large_go_up", [("lower", True), ("higher", False)])
 def test_segregation_direction_is_explicit(towards: str, large_go_up: bool) -> None:
-    """MODEL.md §2: in a column whose kinetic pressure falls with height, the default sends
-    large grains up (towards lower K); the literal reading sends them down."""
+    """MODEL.md §2: in a column whose kinetic pressure falls with height, ``towards="lower"``
+    sends large grains up; the literal reading (popbal's default since issue 12) sends them down."""
     field = column_field(lambda z: 5e-3 * np.exp(-z / 0.04), 40)
     closure = KineticStressSegregation(towards)
     density = steady_intruder(field, 3.0, tau=0.02, segregation=closure, resolution="field", estimate_error=False).density[0]
@@ -81,5 +82,5 @@ def test_segregation_direction_is_explicit(towards: str, large_go_up: bool) -> N
 def test_unknown_segregation_direction_is_named() -> None:
     with pytest.raises(ValueError, match="unknown towards 'up'; choose one of 'lower', 'higher'"):
         KineticStressSegregation("up")
-    with pytest.raises(TypeError, match="segregation must be a KineticStressSegregation"):
+    with pytest.raises(TypeError, match="segregation must be a segregation closure"):
         SegregationParameters(segregation="higher")

@@ -30,12 +30,17 @@ def test_belt_drags_towards_minus_x_and_surface_flows_downslope() -> None:
     assert np.abs(field.stream_function()[:, -1]).max() < 1e-15
 
 
-def test_kinetic_pressure_matches_model_md() -> None:
+def test_kinetic_pressure_rises_from_the_belt_and_falls_downslope() -> None:
+    """The defaults follow the DEM cell: lowest at the belt, rising to the surface; MODEL.md §7's
+    profile (highest at the belt) is the same formula with its parameters."""
     field = perpetual_avalanche((248, 50))
     p = field.kinetic_pressure
     assert np.all(field.Kxz == 0.0) and np.array_equal(field.Kxx, field.Kzz)
-    assert p.max() == pytest.approx(6e-3 * np.exp(0.75), rel=0.05)  # belt, left end
-    assert np.all(np.diff(p, axis=1) < 0) and np.all(np.diff(p, axis=0) < 0)
+    assert p.max() == pytest.approx(6e-3 * np.exp(0.35), rel=0.05)  # surface, left end
+    assert np.all(np.diff(p, axis=1) > 0) and np.all(np.diff(p, axis=0) < 0)
+    spec = perpetual_avalanche((248, 50), p_b=6e-3, p_s=2e-4, beta=1.5).kinetic_pressure
+    assert spec.max() == pytest.approx(6e-3 * np.exp(0.75), rel=0.05)  # belt, left end
+    assert np.all(np.diff(spec, axis=1) < 0) and np.all(np.diff(spec, axis=0) < 0)
 
 
 def test_stored_default_field_equals_the_analytic_one() -> None:

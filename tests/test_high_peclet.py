@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from analytic import observed_order, rotating_cell_field
+from analytic import LOWER, observed_order, rotating_cell_field
 
 from popbal import steady_intruder
 from popbal.closures import SegregationParameters
@@ -42,7 +42,7 @@ def cell_peclet(field) -> float:
 
 def solve(field, scheme: str, estimate: bool = False):
     return steady_intruder(
-        field, RATIO, c=C, tau=TAU, resolution="field", scheme=scheme, estimate_error=estimate
+        field, RATIO, c=C, tau=TAU, resolution="field", scheme=scheme, estimate_error=estimate, segregation=LOWER
     )
 
 
@@ -80,7 +80,7 @@ def test_corrected_density_is_a_probability_distribution(corrected_runs) -> None
 
 def test_corrected_generator_is_positive_and_conservative() -> None:
     field = field_on(32)
-    params = SegregationParameters(c=C, tau=TAU)
+    params = SegregationParameters(c=C, tau=TAU, segregation=LOWER)
     transport = IntruderTransport(field)
     low = transport.rates(RATIO, params)
     high = transport.rates(RATIO, params, CentralDifferencing())

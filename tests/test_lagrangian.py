@@ -15,7 +15,7 @@ import json
 import numba
 import numpy as np
 import pytest
-from analytic import column_field, rotating_cell_field
+from analytic import LOWER, column_field, rotating_cell_field
 from scipy import integrate, stats
 
 import popbal
@@ -150,7 +150,9 @@ def test_consistent_markers_reproduce_the_exact_fick_column_steady_state():
     field = falling_column(pressure_top=1e-2)
     f, c, tau = 0.5, 22.0, 0.02
     alpha = (1 - f) / (c * f * tau)
-    result = lagrangian_intruder(field, 1 / f, n_markers=20_000, t_end=2.0, dt=1e-3, scheme="consistent", seed=11, c=c, tau=tau)
+    result = lagrangian_intruder(field, 1 / f, n_markers=20_000, t_end=2.0, dt=1e-3, scheme="consistent", seed=11, c=c, tau=tau,
+        segregation=LOWER,
+    )
     counts, edges = column_counts(result, 10)
     exact = profile_probabilities(lambda z: (3.0 - 2.0 * z / 0.01) ** -alpha, edges)
     assert np.abs(binomial_z(counts, exact)).max() < Z_BOUND
@@ -162,7 +164,9 @@ def test_consistent_markers_reproduce_the_exact_steady_state_of_a_rotating_cell(
     field = rotating_cell_field((40, 20), p0=2e-2)
     f, c, tau = 0.5, 22.0, 0.05
     alpha = (1 - f) / (c * f * tau)
-    result = lagrangian_intruder(field, 1 / f, n_markers=20_000, t_end=12.0, dt=0.01, scheme="consistent", seed=13, c=c, tau=tau)
+    result = lagrangian_intruder(field, 1 / f, n_markers=20_000, t_end=12.0, dt=0.01, scheme="consistent", seed=13, c=c, tau=tau,
+        segregation=LOWER,
+    )
     x = (np.arange(400) + 0.5) / 400 * 0.2
     z = (np.arange(200) + 0.5) / 200 * 0.1
     exact = (1.0 + np.outer(np.sin(np.pi * x / 0.2), np.sin(np.pi * z / 0.1))) ** -alpha

@@ -4,12 +4,16 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from analytic import column_field, observed_order
+from analytic import LOWER, column_field, observed_order
 
 from popbal import steady_intruder
 
 C, TAU = 22.0, 0.02
 DECAY = 0.04  # m, decay length of the kinetic pressure with height
+
+
+#: The first-order scheme on the column's own grid, with the closure the exact states are written for.
+ON_FIELD_GRID = {"resolution": "field", "scheme": "exponential_fitting", "segregation": LOWER}
 
 
 def falling_pressure(z: np.ndarray) -> np.ndarray:
@@ -26,7 +30,7 @@ def wavy_pressure(z: np.ndarray) -> np.ndarray:
 def test_discrete_equilibrium_is_exact(closure: str, ratio: float) -> None:
     """P_{i+1}/P_i = exp(Pe_face) (fick), times D_i/D_{i+1} (ito), to round-off."""
     field = column_field(wavy_pressure, 40)
-    density = steady_intruder(field, ratio, c=C, tau=TAU, closure=closure, resolution="field", scheme="exponential_fitting").density[0]
+    density = steady_intruder(field, ratio, c=C, tau=TAU, closure=closure, **ON_FIELD_GRID).density[0]
     p = field.kinetic_pressure[0]
     f = 1.0 / ratio
     h = np.diff(field.z)
@@ -53,7 +57,7 @@ def test_column_converges_to_continuous_state(closure: str) -> None:
     errors = []
     for n in sizes:
         field = column_field(falling_pressure, int(n))
-        density = steady_intruder(field, 2.0, c=C, tau=TAU, closure=closure, resolution="field", scheme="exponential_fitting").density[0]
+        density = steady_intruder(field, 2.0, c=C, tau=TAU, closure=closure, **ON_FIELD_GRID).density[0]
         exact = exact_column_density(field.z, 2.0, closure)
         errors.append(np.sum(np.abs(density - exact) * field.grid.cell_area[0]))
     order = observed_order(1.0 / sizes, np.array(errors))
@@ -64,7 +68,7 @@ def test_column_converges_to_continuous_state(closure: str) -> None:
 def test_large_grains_rise_and_small_grains_sink() -> None:
     """Kinetic pressure falls with height: large intruders collect at the top, small at the bottom."""
     field = column_field(falling_pressure, 50)
-    densities = steady_intruder(field, [3.0, 1.0, 1 / 1.5], c=C, tau=1e-3, resolution="field", scheme="exponential_fitting").density[0]
+    densities = steady_intruder(field, [3.0, 1.0, 1 / 1.5], c=C, tau=1e-3, **ON_FIELD_GRID).density[0]
     mean_height = densities.T @ field.z / densities.sum(axis=0)
     assert mean_height[0] > 0.09 and mean_height[2] < 0.02
     assert mean_height[1] == pytest.approx(0.05, abs=1e-12)
@@ -73,6 +77,6 @@ def test_large_grains_rise_and_small_grains_sink() -> None:
 def test_ito_spurious_drift_can_send_small_grains_up() -> None:
     """With a long correlation time, −∇D beats the segregation velocity of small grains under ito."""
     field = column_field(falling_pressure, 50)
-    fick = steady_intruder(field, 0.8, c=C, tau=0.05, closure="fick", resolution="field", scheme="exponential_fitting").density[0]
-    ito = steady_intruder(field, 0.8, c=C, tau=0.05, closure="ito", resolution="field", scheme="exponential_fitting").density[0]
+    fick = steady_intruder(field, 0.8, c=C, tau=0.05, closure="fick", **ON_FIELD_GRID).density[0]
+    ito = steady_intruder(field, 0.8, c=C, tau=0.05, closure="ito", **ON_FIELD_GRID).density[0]
     assert fick @ field.z / fick.sum() < 0.05 < ito @ field.z / ito.sum()

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from analytic import column_field
+from analytic import LOWER, column_field
 
 from popbal import fit_drag_rate, steady_intruder
 from popbal.cli import main
@@ -19,7 +19,7 @@ def strong_gradient_column():
 def test_underflowing_fluxes_raise_a_clear_error():
     field = strong_gradient_column()
     with pytest.raises(IllConditionedSteadyState, match="Péclet number .* raise tau, raise c"):
-        steady_intruder(field, 4.0, c=1e-3, tau=1e-4, resolution="field", scheme="exponential_fitting")
+        steady_intruder(field, 4.0, c=1e-3, tau=1e-4, resolution="field", scheme="exponential_fitting", segregation=LOWER)
 
 
 def test_command_line_reports_the_ill_conditioned_solve_in_one_line(tmp_path, capsys):
@@ -27,7 +27,8 @@ def test_command_line_reports_the_ill_conditioned_solve_in_one_line(tmp_path, ca
     path = save_field(strong_gradient_column(), tmp_path / "column.vtu")
     out = tmp_path / "out"
     with pytest.raises(SystemExit) as exit_info:
-        main(["steady", "--field", str(path), "--ratio", "4", "--c", "1e-3", "--tau", "1e-4", "--resolution", "field", "--out", str(out)])
+        main(["steady", "--field", str(path), "--ratio", "4", "--c", "1e-3", "--tau", "1e-4", "--resolution", "field", "--out", str(out),
+              "--segregation", LOWER.name])
     err = capsys.readouterr().err
     assert exit_info.value.code == 2 and err.count("\n") == 1
     assert err.startswith("popbal steady: error: the steady system is singular") and "Péclet number" in err
@@ -36,12 +37,12 @@ def test_command_line_reports_the_ill_conditioned_solve_in_one_line(tmp_path, ca
 
 def test_fit_treats_ill_conditioned_points_as_infinite_misfit():
     field = strong_gradient_column()
-    truth = steady_intruder(field, 2.0, c=50.0, tau=1e-2, resolution="field", scheme="exponential_fitting").density
+    truth = steady_intruder(field, 2.0, c=50.0, tau=1e-2, resolution="field", scheme="exponential_fitting", segregation=LOWER).density
     counts = np.round(1e5 * truth * field.grid.cell_area / field.grid.integrate(truth))
     with pytest.raises(IllConditionedSteadyState):
-        steady_intruder(field, 2.0, c=1e-3, tau=1e-2, resolution="field", scheme="exponential_fitting")  # the search's low end
+        steady_intruder(field, 2.0, c=1e-3, tau=1e-2, resolution="field", scheme="exponential_fitting", segregation=LOWER)  # the search's low end
     fit = fit_drag_rate(
-        field, 2.0, counts, c_bounds=(1e-3, 1e3), tau=1e-2, n_bootstrap=0, resolution="field"
+        field, 2.0, counts, c_bounds=(1e-3, 1e3), tau=1e-2, n_bootstrap=0, resolution="field", segregation=LOWER
     )
     assert fit.c == pytest.approx(50.0, rel=0.05)
     assert np.isinf(fit.misfit_grid[0]).all() and np.isfinite(fit.misfit)

@@ -43,11 +43,16 @@ import numpy as np
 from scipy.optimize import nnls
 
 import popbal
+from popbal.closures import KineticStressSegregation
+from popbal.fields.perpetual_avalanche import SPECIFICATION_PRESSURE
 from popbal.lagrangian import LagrangianIntruder, lagrangian_intruder, marker_l1, systematic_l2
 from popbal.lagrangian.comparison import bin_probabilities
 from popbal.statistics import l1_distance
 
 RESULTS = Path(__file__).resolve().parent / "results"
+#: The stored results were computed on MODEL.md §7's field with large grains towards lower K (the
+#: defaults before issue 12); a convergence study of the numerics, valid for any closure.
+SEGREGATION = KineticStressSegregation("lower")
 sys.path.insert(0, str(RESULTS.parents[1] / "tests"))
 from analytic import rotating_cell_field  # noqa: E402  (the exact-solution fields shared with the tests)
 
@@ -141,21 +146,24 @@ class Eulerian:
     """Eulerian densities (cached): at ``T_SHORT`` by backward Euler, and steady."""
 
     def __init__(self) -> None:
-        self.fields = {shape: popbal.perpetual_avalanche(shape) for shape in EULERIAN_SHAPES}
-        self.fields[(248, 50)] = popbal.default_field()  # the stored copy of the same analytic field
+        self.fields = {shape: popbal.perpetual_avalanche(shape, **SPECIFICATION_PRESSURE) for shape in EULERIAN_SHAPES}
         self._cache: dict[tuple, np.ndarray] = {}
 
     def transient(self, shape: tuple[int, int], size: float, closure: str, tau: float, dt: float = EULER_DT) -> np.ndarray:
         key = ("transient", shape, size, closure, tau, dt)
         if key not in self._cache:
-            run = popbal.evolve_intruder(self.fields[shape], size, T_SHORT, dt=dt, tau=tau, closure=closure, n_snapshots=2)
+            run = popbal.evolve_intruder(
+                self.fields[shape], size, T_SHORT, dt=dt, tau=tau, closure=closure, n_snapshots=2, segregation=SEGREGATION
+            )
             self._cache[key] = run.density
         return self._cache[key]
 
     def steady(self, shape: tuple[int, int], size: float, closure: str, tau: float) -> np.ndarray:
         key = ("steady", shape, size, closure, tau)
         if key not in self._cache:
-            self._cache[key] = popbal.steady_intruder(self.fields[shape], size, tau=tau, closure=closure).density
+            self._cache[key] = popbal.steady_intruder(
+                self.fields[shape], size, tau=tau, closure=closure, segregation=SEGREGATION
+            ).density
         return self._cache[key]
 
     def bins(self, shape: tuple[int, int], density: np.ndarray, bins: tuple[int, int] = BINS) -> np.ndarray:
@@ -223,6 +231,7 @@ def focus_study(eulerian: Eulerian) -> tuple[list[str], dict]:
             run = lagrangian_intruder(
                 eulerian.fields[(248, 50)], FOCUS, n_markers=MARKERS[dt], t_end=T_LONG if longest else T_SHORT, dt=dt,
                 scheme=scheme, tau=tau if scheme == "consistent" else None, seed=17, snapshot_times=[T_SHORT],
+                segregation=SEGREGATION,
             )
             elapsed = time.perf_counter() - start
             pairs = [(f"{scheme} ↔ {run.params.closure}", run.params.closure)]
@@ -314,7 +323,7 @@ def size_study(eulerian: Eulerian) -> list[str]:
             tau = STUDY_TAU if scheme == "consistent" else dt / 2
             run = lagrangian_intruder(
                 eulerian.fields[(248, 50)], size, n_markers=N_SIZES, t_end=T_SHORT, dt=dt, scheme=scheme,
-                tau=tau if scheme == "consistent" else None, seed=29,
+                tau=tau if scheme == "consistent" else None, seed=29, segregation=SEGREGATION,
             )
             closures = (run.params.closure,) + (("fick",) if scheme == "paper" else ())
             for closure in closures:
@@ -382,7 +391,7 @@ def exact_floor_study() -> tuple[list[str], dict]:
         for dt in steps:
             run = lagrangian_intruder(
                 field, size, n_markers=CELL_MARKERS, t_end=duration, dt=dt, scheme=scheme,
-                tau=CELL_TAU if scheme == "consistent" else None, seed=23,
+                tau=CELL_TAU if scheme == "consistent" else None, seed=23, segregation=SEGREGATION,
             )
             result = curve(scheme, run, grid, density, snapshot=-1, bins=CELL_BINS)
             floors[(scheme, dt)] = result

@@ -27,10 +27,19 @@ import numpy as np
 from scipy.linalg import solve_continuous_lyapunov
 
 import popbal
-from popbal.fields.perpetual_avalanche import PerpetualAvalancheParameters, kinetic_pressure, stream_function
+from popbal.closures import KineticStressSegregation
+from popbal.fields.perpetual_avalanche import (
+    SPECIFICATION_PRESSURE,
+    PerpetualAvalancheParameters,
+    kinetic_pressure,
+    stream_function,
+)
 
 RESULTS = Path(__file__).resolve().parent / "results"
-PARAMS = PerpetualAvalancheParameters()
+# The model of MODEL.md §7 with large grains towards lower K (the defaults before issue 12), on which
+# the stored results were computed: a verification of the numerics, valid for any closure.
+PARAMS = PerpetualAvalancheParameters(**SPECIFICATION_PRESSURE)
+SEGREGATION = KineticStressSegregation("lower")
 C = 22.0
 SIZE = 4.9
 TAUS = (1e-3, 1e-4, 1e-5)
@@ -52,7 +61,7 @@ def velocity(point: np.ndarray, fraction: float) -> np.ndarray:
     ux = (psi(x, z + h) - psi(x, z - h)) / (2 * h)
     uz = -(psi(x + h, z) - psi(x - h, z)) / (2 * h)
     grad = np.array([pressure(x + h, z) - pressure(x - h, z), pressure(x, z + h) - pressure(x, z - h)]) / (2 * h)
-    return np.array([ux, uz]) - (1.0 - fraction) * grad / C
+    return np.array([ux, uz]) + SEGREGATION.velocity(grad, fraction, C)
 
 
 def jacobian(point: np.ndarray, fraction: float, h: float = 1e-5) -> np.ndarray:
@@ -79,7 +88,7 @@ def lyapunov_widths(tau: float, fraction: float, start: np.ndarray) -> tuple[np.
 
 
 def main() -> None:
-    field = popbal.default_field()
+    field = popbal.perpetual_avalanche((248, 50), **SPECIFICATION_PRESSURE)
     fraction = 1.0 / SIZE
     lines = [
         f"# Independent references for s/s̄ = {SIZE} at c = {C} 1/s (analytic field, 248 × 50 data)",
@@ -95,7 +104,7 @@ def main() -> None:
     for tau in TAUS:
         x_star, widths, eigenvalues = lyapunov_widths(tau, fraction, start)
         t0 = time.perf_counter()
-        result = popbal.steady_intruder(field, SIZE, c=C, tau=tau)
+        result = popbal.steady_intruder(field, SIZE, c=C, tau=tau, segregation=SEGREGATION)
         elapsed = time.perf_counter() - t0
         m = result.moments()
         gap = np.array([m.std_x, m.std_z]) / widths - 1.0
@@ -108,11 +117,12 @@ def main() -> None:
     lines += ["", f"Eigenvalues of J at the focus: {np.round(eigenvalues, 4)} 1/s.", ""]
 
     tau = 1e-3
-    eulerian = popbal.steady_intruder(field, SIZE, c=C, tau=tau).moments()
+    eulerian = popbal.steady_intruder(field, SIZE, c=C, tau=tau, segregation=SEGREGATION).moments()
     t0 = time.perf_counter()
     times = [float(t) for t in np.arange(205.0, 301.0, 5.0)]
     run = popbal.lagrangian_intruder(
-        field, SIZE, n_markers=20_000, t_end=300.0, dt=0.01, scheme="consistent", seed=7, c=C, tau=tau, snapshot_times=times
+        field, SIZE, n_markers=20_000, t_end=300.0, dt=0.01, scheme="consistent", seed=7, c=C, tau=tau, snapshot_times=times,
+        segregation=SEGREGATION,
     )
     elapsed = time.perf_counter() - t0
     batches = np.array([[s[:, 0].mean(), s[:, 1].mean(), s[:, 0].std(), s[:, 1].std()] for s in run.snapshots])

@@ -7,7 +7,7 @@ import re
 from pathlib import Path
 from typing import Any
 
-from popbal.closures import CLOSURES, DEFAULT_CORRELATION_TIME, DEFAULT_DRAG_RATE
+from popbal.closures import CLOSURES, DEFAULT_CORRELATION_TIME, DEFAULT_DRAG_RATE, DEFAULT_SEGREGATION, SEGREGATION_CLOSURES
 from popbal.fields.default import default_field
 from popbal.fields.kinematic import KinematicField
 from popbal.fields.perpetual_avalanche import perpetual_avalanche
@@ -74,10 +74,14 @@ def add_field_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def add_model_arguments(parser: argparse.ArgumentParser) -> None:
-    """``--c``, ``--tau`` and ``--closure``."""
+    """``--c``, ``--tau``, ``--closure`` and ``--segregation``."""
     parser.add_argument("--c", type=float, default=DEFAULT_DRAG_RATE, help="drag rate c, 1/s (default %(default)s)")
     parser.add_argument("--tau", type=float, default=DEFAULT_CORRELATION_TIME, help="correlation time, s (default %(default)s)")
     parser.add_argument("--closure", choices=CLOSURES, default="fick", help="diffusion closure (default %(default)s)")
+    parser.add_argument(
+        "--segregation", choices=tuple(SEGREGATION_CLOSURES), default=DEFAULT_SEGREGATION.name,
+        help="segregation closure, with its default parameters (default %(default)s)",
+    )
 
 
 def load_kinematics(args: argparse.Namespace, *, n_classes: int = 1) -> KinematicField:
@@ -99,7 +103,7 @@ def load_kinematics(args: argparse.Namespace, *, n_classes: int = 1) -> Kinemati
 
 def model_configuration(args: argparse.Namespace) -> dict:
     """The model parameters of a run, for its metadata."""
-    return {"c": args.c, "tau": args.tau, "closure": args.closure}
+    return {"c": args.c, "tau": args.tau, "closure": args.closure, "segregation": args.segregation}
 
 
 def folder_metadata(folder: RunFolder, configuration: dict[str, Any], field: KinematicField) -> dict[str, Any]:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from popbal.closures import segregation_closure
 from popbal.commands.common import (
     add_field_arguments,
     add_model_arguments,
@@ -36,7 +37,8 @@ def run(args: argparse.Namespace) -> int:
         transport = IntruderTransport(field)
         runs = [
             evolve_intruder(
-                field, ratio, args.t_end, dt=args.dt, c=args.c, tau=args.tau, closure=args.closure, progress=True
+                field, ratio, args.t_end, dt=args.dt, c=args.c, tau=args.tau, closure=args.closure,
+                segregation=segregation_closure(args.segregation), progress=True
             )
             for ratio in args.ratio
         ]

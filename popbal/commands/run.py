@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from popbal.closures import PowerLawScaling, StressScaling
+from popbal.closures import PowerLawScaling, StressScaling, segregation_closure
 from popbal.fields.kinematic import KinematicField
 from popbal.figure2 import write_figure2
 from popbal.io.intruder_outputs import size_label, write_intruder_outputs
@@ -73,7 +73,10 @@ def _intruders(run_file: RunFile, field: KinematicField, metadata: dict[str, Any
     scaling = _scaling(run_file)
     transport = IntruderTransport(field)
     if i.solver == "steady":
-        result = steady_intruder(field, i.size_ratios, c=m.c, tau=m.tau, closure=m.closure, scaling=scaling)
+        result = steady_intruder(
+            field, i.size_ratios, c=m.c, tau=m.tau, closure=m.closure, scaling=scaling,
+            segregation=segregation_closure(m.segregation),
+        )
         densities = [result.select(k) for k in range(result.size_ratios.size)]
         extras = [{"residual": float(r), "solve_time_s": float(t)} for r, t in zip(result.residual, result.solve_time)]
         params = [result.params] * len(densities)
@@ -88,6 +91,7 @@ def _intruders(run_file: RunFile, field: KinematicField, metadata: dict[str, Any
                 tau=m.tau,
                 closure=m.closure,
                 scaling=scaling,
+                segregation=segregation_closure(m.segregation),
                 n_snapshots=i.n_snapshots,
                 progress=True,
             )

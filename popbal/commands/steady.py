@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from popbal.closures import segregation_closure
 from popbal.commands.common import (
     add_field_arguments,
     add_model_arguments,
@@ -57,7 +58,8 @@ def run(args: argparse.Namespace) -> int:
     with run_folder(args.out) as folder:
         field = load_kinematics(args)
         result = steady_intruder(
-            field, args.ratio, c=args.c, tau=args.tau, closure=args.closure, accuracy=args.accuracy, resolution=args.resolution
+            field, args.ratio, c=args.c, tau=args.tau, closure=args.closure, accuracy=args.accuracy, resolution=args.resolution,
+            segregation=segregation_closure(args.segregation),
         )
         transport = IntruderTransport(field)
         configuration = {

@@ -22,9 +22,10 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 from popbal.checks import require_positive
+from popbal.fields.gravity import PAPER_CELL_TILT, STANDARD_GRAVITY
 
 #: Gravitational acceleration, m/s².
-GRAVITY = 9.81
+GRAVITY = STANDARD_GRAVITY
 
 #: Tooth pitch of a GT2 timing belt, m.
 GT2_PITCH = 2e-3
@@ -136,7 +137,7 @@ class DEMCell:
 
     length: float = 0.496
     fill_depth: float = 0.100
-    tilt: float = 29.8
+    tilt: float = PAPER_CELL_TILT
     belt_speed: float = 0.19
     diameter: float = 6.6e-3
     polydispersity: float = 0.05

@@ -163,7 +163,7 @@ def dem_field(
     stats = _grid_statistics(merged_ensemble(run.halves).statistics(), shape)
     coverage = stats["count"] / run.n_frames
     mask, _ = bed_mask(stats["count"], max(math.ceil(min_coverage * run.n_frames), 2))
-    field = _field(run, stats, mask, {**provenance, **(metadata or {})})
+    field = _field(run, stats, mask, coverage, {**provenance, **(metadata or {})})
     surface = free_surface(run.z_edges, mask)
     tilt = math.radians(cell["tilt"])
     inertial = inertial_number(
@@ -191,9 +191,13 @@ def _field(
     run: DEMRun | StoredRun,
     stats: dict[str, np.ndarray],
     mask: np.ndarray,
+    coverage: np.ndarray,
     metadata: dict[str, Any] | None = None,
 ) -> KinematicField:
-    """Kinematic field of per-cell statistics on ``mask`` (ū projected to be divergence-free)."""
+    """Kinematic field of per-cell statistics on ``mask`` (ū projected to be divergence-free).
+
+    The solid fraction is the coverage: the fraction of frames in which a grain covers the cell centre.
+    """
     return KinematicField.from_arrays(
         run.x_edges,
         run.z_edges,
@@ -204,6 +208,7 @@ def _field(
         stats["Kzz"],
         mask,
         metadata=metadata,
+        solid_fraction=np.where(mask, coverage, 1.0),
     )
 
 
@@ -317,5 +322,6 @@ def half_fields(
             raise ValueError(
                 "a half of the run has bed cells with fewer than two samples; run longer"
             )
-        fields.append(_field(run, stats, mask))
+        coverage = np.clip(stats["count"] / (0.5 * run.n_frames), 0.0, 1.0)
+        fields.append(_field(run, stats, mask, coverage))
     return fields[0], fields[1]

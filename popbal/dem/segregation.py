@@ -54,8 +54,13 @@ from typing import Literal
 
 import numpy as np
 
-from popbal.dem.cell import GRAVITY
-from popbal.fields.differences import cell_derivative
+from popbal.closures.segregation import (
+    MIN_SOLID_FRACTION,
+    DensityWeightedSegregation,
+    KineticStressSegregation,
+    PressureGravitySegregation,
+    ShearGravitySegregation,
+)
 from popbal.fields.grid import RectilinearGrid
 from popbal.fields.kinematic import KinematicField
 from popbal.piv.reduction import bin_positions
@@ -69,9 +74,6 @@ FORMS: tuple[FormName, ...] = (
     "shear_gravity",
     "pressure_gravity",
 )
-
-#: Solid fraction below which ρ̄ is clipped in the density-weighted form (dilute top).
-MIN_SOLID_FRACTION = 0.05
 
 
 @dataclass(frozen=True, eq=False)
@@ -265,50 +267,6 @@ def cell_values(
 
 
 # --------------------------------------------------------------------------- field quantities
-def stress_divergence(
-    grid: RectilinearGrid, Kxx: np.ndarray, Kxz: np.ndarray, Kzz: np.ndarray
-) -> np.ndarray:
-    """Cell-centred ``∇·K = (∂x Kxx + ∂z Kxz, ∂x Kxz + ∂z Kzz)``, m/s², shape (2, nx, nz).
-
-    Derivatives use only open faces (one-sided at the bed's edge), as
-    :func:`popbal.fields.differences.cell_derivative` does.
-    """
-    return np.stack(
-        [
-            cell_derivative(Kxx, grid, 0) + cell_derivative(Kxz, grid, 1),
-            cell_derivative(Kxz, grid, 0) + cell_derivative(Kzz, grid, 1),
-        ]
-    )
-
-
-def shear_rate(field: KinematicField) -> np.ndarray:
-    """``γ̇ = √(2 D:D)`` of the cell velocities, 1/s, shape (nx, nz) (D the strain rate)."""
-    grid = field.grid
-    ux, uz = field.cell_velocity
-    dux_dx, dux_dz = cell_derivative(ux, grid, 0), cell_derivative(ux, grid, 1)
-    duz_dx, duz_dz = cell_derivative(uz, grid, 0), cell_derivative(uz, grid, 1)
-    shear = 0.5 * (dux_dz + duz_dx)
-    return np.where(grid.mask, np.sqrt(2 * (dux_dx**2 + duz_dz**2 + 2 * shear**2)), 0.0)
-
-
-def lithostatic_pressure(
-    grid: RectilinearGrid, solid_fraction: np.ndarray, normal_gravity: float
-) -> np.ndarray:
-    """Contact pressure over the grain density ``p/ρ = g_n ∫_z^top φ dz``, m²/s², shape (nx, nz).
-
-    Parameters
-    ----------
-    grid : RectilinearGrid
-    solid_fraction : ndarray, shape (nx, nz)
-        Area fraction φ of each cell (0 outside the bed).
-    normal_gravity : float
-        Gravity normal to the base, g cos θ, m/s².
-    """
-    column = np.where(grid.mask, solid_fraction, 0.0) * np.diff(grid.z_edges)[None, :]
-    above = np.cumsum(column[:, ::-1], axis=1)[:, ::-1] - 0.5 * column
-    return normal_gravity * above
-
-
 def closure_fields(
     field: KinematicField,
     solid_fraction: np.ndarray,
@@ -316,9 +274,10 @@ def closure_fields(
     diameter: float,
     pressure_constant: float = 0.2,
 ) -> dict[FormName, np.ndarray]:
-    """The size-independent part of each candidate closure, cell-centred, shape (2, nx, nz).
+    """The size-independent part (driver) of each candidate closure, cell-centred, shape (2, nx, nz).
 
     Multiply by :func:`size_factor` to get the closure of an intruder of a given size.
+    The drivers are those of the closure objects of :mod:`popbal.closures.segregation`.
 
     Parameters
     ----------
@@ -341,22 +300,21 @@ def closure_fields(
         g γ̇ s̄² / (C g s̄ + p/ρ) (−ĝ) (m/s).
     """
     grid = field.grid
-    phi = np.where(grid.mask, np.clip(solid_fraction, MIN_SOLID_FRACTION, None), 1.0)
-    divergence = stress_divergence(grid, field.Kxx, field.Kxz, field.Kzz)
-    weighted = stress_divergence(grid, phi * field.Kxx, phi * field.Kxz, phi * field.Kzz) / phi
-    up = -np.asarray(gravity_direction, dtype=float)
-    up /= np.hypot(*up)
-    rate = shear_rate(field)
-    normal = GRAVITY * abs(float(gravity_direction[1])) / float(np.hypot(*gravity_direction))
-    pressure = lithostatic_pressure(grid, solid_fraction, normal)
-    scaled = GRAVITY * rate * diameter**2 / (pressure_constant * GRAVITY * diameter + pressure)
-    masked = grid.mask[None]
-    return {
-        "kinetic_stress": np.where(masked, divergence, 0.0),
-        "density_weighted": np.where(masked, weighted, 0.0),
-        "shear_gravity": np.where(masked, up[:, None, None] * (rate * diameter)[None], 0.0),
-        "pressure_gravity": np.where(masked, up[:, None, None] * scaled[None], 0.0),
+    solid = np.where(grid.mask, np.clip(solid_fraction, np.finfo(float).tiny, 1.0), 1.0)
+    with_solid = KinematicField(
+        grid, field.ux_face, field.uz_face, field.Kxx, field.Kxz, field.Kzz, solid_fraction=solid
+    )
+    gx, gz = (float(v) for v in gravity_direction)
+    tilt = float(np.degrees(np.arctan2(gx, -gz)))
+    closures = {
+        "kinetic_stress": KineticStressSegregation(),
+        "density_weighted": DensityWeightedSegregation(min_solid_fraction=MIN_SOLID_FRACTION),
+        "shear_gravity": ShearGravitySegregation(grain_size=diameter, tilt=tilt),
+        "pressure_gravity": PressureGravitySegregation(
+            grain_size=diameter, tilt=tilt, pressure_constant=pressure_constant
+        ),
     }
+    return {name: closure.cell_driver(with_solid) for name, closure in closures.items()}
 
 
 def size_factor(form: FormName, size_ratio: float) -> float:

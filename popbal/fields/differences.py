@@ -96,3 +96,36 @@ def cell_derivative(values: np.ndarray, grid: RectilinearGrid, axis: int) -> np.
     summed = face_derivative[lower] * weight[lower] + face_derivative[upper] * weight[upper]
     return np.divide(summed, total, out=np.zeros(values.shape), where=total > 0)
 
+
+
+def face_tensor_divergence(
+    Kxx: np.ndarray, Kxz: np.ndarray, Kzz: np.ndarray, grid: RectilinearGrid
+) -> tuple[np.ndarray, np.ndarray]:
+    """``∇·K`` of a symmetric cell-centred tensor, normal to each face, (unit of K)/m.
+
+    ``(∇·K)_x = ∂_x K_xx + ∂_z K_xz`` on x-faces and ``(∇·K)_z = ∂_x K_xz + ∂_z K_zz``
+    on z-faces: normal derivatives across the face plus face-interpolated cell
+    derivatives of the shear component. Zero on closed faces.
+
+    Returns
+    -------
+    (ndarray, ndarray)
+        Shapes (nx + 1, nz) and (nx, nz + 1).
+    """
+    div_x = face_normal_derivative(Kxx, grid, 0) + face_interpolate(cell_derivative(Kxz, grid, 1), grid, 0)
+    div_z = face_normal_derivative(Kzz, grid, 1) + face_interpolate(cell_derivative(Kxz, grid, 0), grid, 1)
+    return div_x, div_z
+
+
+def cell_tensor_divergence(Kxx: np.ndarray, Kxz: np.ndarray, Kzz: np.ndarray, grid: RectilinearGrid) -> np.ndarray:
+    """Cell-centred ``∇·K = (∂_x K_xx + ∂_z K_xz, ∂_x K_xz + ∂_z K_zz)``, (unit of K)/m, shape (2, nx, nz).
+
+    Derivatives use only open faces (one-sided at the bed's edge), as
+    :func:`cell_derivative` does.
+    """
+    return np.stack(
+        [
+            cell_derivative(Kxx, grid, 0) + cell_derivative(Kxz, grid, 1),
+            cell_derivative(Kxz, grid, 0) + cell_derivative(Kzz, grid, 1),
+        ]
+    )

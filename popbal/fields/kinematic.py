@@ -10,7 +10,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from popbal.checks import require_finite, require_shape
-from popbal.fields.differences import cell_derivative, face_interpolate, face_normal_derivative
+from popbal.fields.differences import cell_derivative, face_interpolate, face_tensor_divergence
 from popbal.fields.grid import RectilinearGrid
 from popbal.fields.projection import (
     DEFAULT_PROJECTION_THRESHOLD,
@@ -49,6 +49,10 @@ class KinematicField:
         Provenance (source, parameters, ...), carried into every output.
     projection : ProjectionReport, optional
         Report of the projection that produced the velocities, if any.
+    solid_fraction : ndarray, shape (nx, nz), optional
+        Area (2D) or volume fraction of grains in each cell, in (0, 1], standing for
+        ρ̄ / ρ_grain. A DEM average sets it; PIV users may pass one. Needed by
+        :class:`~popbal.closures.DensityWeightedSegregation`. Ignored outside the mask.
     """
 
     def __init__(
@@ -62,6 +66,7 @@ class KinematicField:
         *,
         metadata: Mapping[str, Any] | None = None,
         projection: ProjectionReport | None = None,
+        solid_fraction: ArrayLike | None = None,
     ) -> None:
         if not isinstance(grid, RectilinearGrid):
             raise TypeError(f"grid must be a RectilinearGrid, got {type(grid).__name__}")
@@ -72,6 +77,7 @@ class KinematicField:
         stress = {name: _cell_array(name, value, grid) for name, value in (("Kxx", Kxx), ("Kxz", Kxz), ("Kzz", Kzz))}
         _require_admissible_stress(grid, **stress)
         self.Kxx, self.Kxz, self.Kzz = stress["Kxx"], stress["Kxz"], stress["Kzz"]
+        self.solid_fraction = None if solid_fraction is None else _solid_fraction(solid_fraction, grid)
         self.metadata: dict[str, Any] = dict(metadata or {})
         self.projection = projection
         self._require_divergence_free()
@@ -91,6 +97,7 @@ class KinematicField:
         *,
         metadata: Mapping[str, Any] | None = None,
         projection_threshold: float = DEFAULT_PROJECTION_THRESHOLD,
+        solid_fraction: ArrayLike | None = None,
     ) -> KinematicField:
         """Field from cell-centred arrays, with the velocity projected to be divergence-free.
 
@@ -113,6 +120,8 @@ class KinematicField:
             :class:`~popbal.fields.projection.ProjectionWarning` names the cells
             changed most (default 5 %): a mask that cuts moving material, or a
             velocity far from divergence-free.
+        solid_fraction : array_like, shape (nx, nz), optional
+            Fraction of each cell covered by grains, in (0, 1] in active cells.
 
         Returns
         -------
@@ -131,7 +140,9 @@ class KinematicField:
         ux_face, uz_face, report = project_divergence_free(
             grid, face_interpolate(ux_c, grid, 0), face_interpolate(uz_c, grid, 1), projection_threshold
         )
-        return cls(grid, ux_face, uz_face, Kxx, Kxz, Kzz, metadata=metadata, projection=report)
+        return cls(
+            grid, ux_face, uz_face, Kxx, Kxz, Kzz, metadata=metadata, projection=report, solid_fraction=solid_fraction
+        )
 
     @classmethod
     def from_stream_function(
@@ -143,6 +154,7 @@ class KinematicField:
         Kzz: ArrayLike,
         *,
         metadata: Mapping[str, Any] | None = None,
+        solid_fraction: ArrayLike | None = None,
     ) -> KinematicField:
         """Field whose face velocities derive from a stream function at cell corners.
 
@@ -156,6 +168,10 @@ class KinematicField:
             ψ at the cell corners, m²/s.
         Kxx, Kxz, Kzz : array_like, shape (nx, nz)
             Kinetic stress, m²/s².
+        metadata : mapping, optional
+            Provenance carried into outputs.
+        solid_fraction : array_like, shape (nx, nz), optional
+            Fraction of each cell covered by grains, in (0, 1] in active cells.
         """
         nx, nz = grid.shape
         psi = np.asarray(stream_function, dtype=float)
@@ -167,7 +183,7 @@ class KinematicField:
         speed = max(float(np.abs(ux_face).max()), float(np.abs(uz_face).max()))
         ux_face = _zero_round_off(ux_face, grid.open_x_faces, speed)
         uz_face = _zero_round_off(uz_face, grid.open_z_faces, speed)
-        return cls(grid, ux_face, uz_face, Kxx, Kxz, Kzz, metadata=metadata)
+        return cls(grid, ux_face, uz_face, Kxx, Kxz, Kzz, metadata=metadata, solid_fraction=solid_fraction)
 
     @classmethod
     def from_piv(cls, source, format: str = "auto", **options: Any):
@@ -229,14 +245,24 @@ class KinematicField:
     def kinetic_stress_divergence(self) -> tuple[np.ndarray, np.ndarray]:
         """``∇·K`` normal to each face, m/s², on x-faces (nx + 1, nz) and z-faces (nx, nz + 1).
 
-        ``(∇·K)_x = ∂_x K_xx + ∂_z K_xz`` on x-faces and ``(∇·K)_z = ∂_x K_xz + ∂_z K_zz``
-        on z-faces: normal derivatives across the face plus face-interpolated
-        cell derivatives of the shear component. Zero on closed faces.
+        See :func:`popbal.fields.differences.face_tensor_divergence`; zero on closed faces.
         """
-        g = self.grid
-        div_x = face_normal_derivative(self.Kxx, g, 0) + face_interpolate(cell_derivative(self.Kxz, g, 1), g, 0)
-        div_z = face_normal_derivative(self.Kzz, g, 1) + face_interpolate(cell_derivative(self.Kxz, g, 0), g, 1)
-        return div_x, div_z
+        return face_tensor_divergence(self.Kxx, self.Kxz, self.Kzz, self.grid)
+
+    @cached_property
+    def shear_rate(self) -> np.ndarray:
+        """Magnitude of the deviatoric strain rate ``|γ̇| = √((∂_x u_x − ∂_z u_z)² + (∂_z u_x + ∂_x u_z)²)``, 1/s.
+
+        Of the cell-centred mean velocity, shape (nx, nz), zero outside the mask; for a
+        divergence-free velocity it equals ``√(2 D:D)``. Derivatives are central between
+        active neighbours and one-sided at walls and mask edges.
+        """
+        grid = self.grid
+        ux, uz = self.cell_velocity
+        dux_dx, dux_dz = cell_derivative(ux, grid, 0), cell_derivative(ux, grid, 1)
+        duz_dx, duz_dz = cell_derivative(uz, grid, 0), cell_derivative(uz, grid, 1)
+        rate = np.sqrt((dux_dx - duz_dz) ** 2 + (dux_dz + duz_dx) ** 2)
+        return np.where(grid.mask, rate, 0.0)
 
     def stream_function(self) -> np.ndarray:
         """Discrete stream function at cell corners, m²/s, shape (nx + 1, nz + 1).
@@ -299,6 +325,21 @@ def _cell_array(name: str, values: ArrayLike, grid: RectilinearGrid) -> np.ndarr
     array = np.where(grid.mask, array, 0.0)
     array.setflags(write=False)
     return array
+
+
+def _solid_fraction(values: ArrayLike, grid: RectilinearGrid) -> np.ndarray:
+    """The solid fraction in (0, 1] on active cells (1 elsewhere, where it is never used)."""
+    array = _cell_array("solid_fraction", values, grid)
+    active = array[grid.mask]
+    if active.size and (active.min() <= 0 or active.max() > 1):
+        bad = float(active.min()) if active.min() <= 0 else float(active.max())
+        raise ValueError(
+            f"solid_fraction must lie in (0, 1] in every active cell, got {bad:.3g}; it is the fraction of a "
+            "cell covered by grains (mask out empty cells)"
+        )
+    result = np.where(grid.mask, array, 1.0)
+    result.setflags(write=False)
+    return result
 
 
 def _require_admissible_stress(grid: RectilinearGrid, Kxx: np.ndarray, Kxz: np.ndarray, Kzz: np.ndarray) -> None:

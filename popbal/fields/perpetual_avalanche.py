@@ -14,6 +14,10 @@ from popbal.memory import require_grid_memory
 #: Grid of the field stored under ``grids/`` and loaded by :func:`popbal.default_field`.
 DEFAULT_SHAPE = (248, 50)
 
+#: The kinetic pressure of MODEL.md §7, highest at the belt (the defaults before issue 12): with
+#: ``KineticStressSegregation("lower")`` it reproduces the results computed before the default changed.
+SPECIFICATION_PRESSURE = {"p_b": 6e-3, "p_s": 2e-4, "pressure_decay": 0.04, "beta": 1.5}
+
 
 @dataclass(frozen=True)
 class PerpetualAvalancheParameters:
@@ -32,9 +36,19 @@ class PerpetualAvalancheParameters:
     p_b, p_s : float
         Kinetic pressure at the belt and at the surface, mid-cell, m²/s².
     pressure_decay : float
-        Decay length ℓ_p of kinetic pressure away from the belt, m.
+        Length ℓ_p over which the kinetic pressure changes from its belt value, m.
     beta : float
         Downslope decay exponent β of kinetic pressure (dimensionless).
+
+    Notes
+    -----
+    The kinetic-pressure defaults follow the DEM cell's measured profile: lowest at
+    the belt, where grains lock into its teeth, rising towards the free surface
+    (``validation/default_field_profile.py`` fits p_b = 1.5e-3, p_s = 5.2e-3,
+    ℓ_p = 0.013 m, β = 0.68 to the dense part of the bed; the defaults are within
+    4 % of that fit's RMS misfit in ln p_k and keep the fig.-3 attractor). Before
+    the segregation default moved to ``towards="higher"`` (issue 12) they were
+    p_b = 6e-3, p_s = 2e-4, β = 1.5 (MODEL.md §7): pass those to reproduce older results.
     """
 
     L: float = 0.496
@@ -42,10 +56,10 @@ class PerpetualAvalancheParameters:
     u_b: float = 0.19
     belt_layer: float | None = None
     turning_length: float = 0.04
-    p_b: float = 6e-3
-    p_s: float = 2e-4
+    p_b: float = 2e-3
+    p_s: float = 6e-3
     pressure_decay: float = 0.04
-    beta: float = 1.5
+    beta: float = 0.7
 
     def __post_init__(self) -> None:
         for name, value in asdict(self).items():

@@ -149,6 +149,10 @@ def reconstructed_field(field: KinematicField, x_edges: ArrayLike, z_edges: Arra
     kxx, kzz, kxz = (_stress_on(k, old, grid) for k in (field.Kxx, field.Kzz, field.Kxz))
     bound = np.sqrt(kxx * kzz)
     kxz = np.clip(kxz, -bound, bound)
+    solid = None
+    if field.solid_fraction is not None:  # limited like K, and kept within the data's range
+        data = field.solid_fraction[old.mask] if old.mask.any() else np.ones(1)
+        solid = np.where(grid.mask, np.clip(_stress_on(field.solid_fraction, old, grid), data.min(), data.max()), 1.0)
     metadata = dict(field.metadata)
     metadata["reconstructed_from"] = {"shape": list(old.shape), "new_shape": list(grid.shape)}
-    return KinematicField(grid, ux_face, uz_face, kxx, kxz, kzz, metadata=metadata)
+    return KinematicField(grid, ux_face, uz_face, kxx, kxz, kzz, metadata=metadata, solid_fraction=solid)

@@ -26,7 +26,7 @@ import numpy as np
 from tqdm import tqdm
 
 from popbal.checks import require_choice, require_positive
-from popbal.closures import DEFAULT_CORRELATION_TIME, Closure
+from popbal.closures import DEFAULT_CORRELATION_TIME, DEFAULT_SEGREGATION, Closure, SegregationClosure
 from popbal.fields.kinematic import KinematicField
 from popbal.fitting.distances import DISTANCES, Distance, probability_distance
 from popbal.fitting.observations import ObservedKind, observed_probabilities, resample, sample_sizes
@@ -141,6 +141,7 @@ def fit_drag_rate(
     progress: bool = False,
     resolution: Resolution = "auto",
     accuracy: float = DEFAULT_ACCURACY,
+    segregation: SegregationClosure | None = None,
 ) -> DragRateFit:
     """Drag rate c (1/s), and optionally τ (s), minimising the misfit to observed histograms.
 
@@ -184,6 +185,9 @@ def fit_drag_rate(
         field's grid (fast, first order).
     accuracy : float
         Estimated width accuracy of each converged model density (``resolution="auto"``).
+    segregation : SegregationClosure, optional
+        Segregation closure of the model (:data:`popbal.closures.DEFAULT_SEGREGATION` by default).
+        c is fitted for the kinetic-stress forms; the gravity forms do not depend on c.
 
     Returns
     -------
@@ -208,7 +212,11 @@ def fit_drag_rate(
     else:
         log_tau = np.log([require_positive("tau", tau)])
     require_choice("resolution", resolution, RESOLUTIONS)
-    solve_options = {"resolution": resolution, "accuracy": require_positive("accuracy", accuracy)}
+    solve_options = {
+        "resolution": resolution,
+        "accuracy": require_positive("accuracy", accuracy),
+        "segregation": DEFAULT_SEGREGATION if segregation is None else segregation,
+    }
     if resolution == "field":
         solve_options.update(scheme="exponential_fitting", estimate_error=False)
     search = MisfitSearch(

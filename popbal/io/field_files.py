@@ -24,7 +24,8 @@ def save_field(field: KinematicField, path: str | os.PathLike) -> Path:
 
     The velocity is stored as the corner stream function (point data
     ``stream_function``), from which the face velocities are recovered exactly;
-    the kinetic stress and the derived fields are cell data.
+    the kinetic stress, the solid fraction (if the field has one) and the derived
+    fields are cell data.
     """
     ux, uz = field.cell_velocity
     cell_data = {
@@ -36,6 +37,8 @@ def save_field(field: KinematicField, path: str | os.PathLike) -> Path:
         "u_z": uz,
         "mask": field.mask.astype(float),
     }
+    if field.solid_fraction is not None:
+        cell_data["solid_fraction"] = field.solid_fraction
     path = write_grid_vtu(
         path, field.grid, cell_data, {"stream_function": field.stream_function()}, metadata=field.metadata
     )
@@ -82,7 +85,7 @@ def require_consistent_derived_arrays(path: Path, field: KinematicField, cells: 
             raise ValueError(
                 f"{path}: the stored cell array {name!r} disagrees with the value popbal derives from {source} "
                 f"(stored {stored[worst]:.6g}, derived {derived[worst]:.6g} in cell {tuple(map(int, worst))}); "
-                f"popbal reads the field from 'stream_function', 'K_xx', 'K_xz', 'K_zz' and 'mask' only, so an "
+                f"popbal reads the field from 'stream_function', 'K_xx', 'K_xz', 'K_zz', 'mask' and 'solid_fraction' only, so an "
                 f"edit of {name!r} would be ignored: edit those arrays instead, or delete {name!r} from the file"
             )
 
@@ -109,7 +112,13 @@ def load_field(path: str | os.PathLike) -> KinematicField:
     metadata["file"] = path.name
     grid = RectilinearGrid(x_edges, z_edges, cells["mask"] > 0.5)
     field = KinematicField.from_stream_function(
-        grid, points["stream_function"], cells["K_xx"], cells["K_xz"], cells["K_zz"], metadata=metadata
+        grid,
+        points["stream_function"],
+        cells["K_xx"],
+        cells["K_xz"],
+        cells["K_zz"],
+        metadata=metadata,
+        solid_fraction=cells.get("solid_fraction"),
     )
     require_consistent_derived_arrays(path, field, cells)
     return field

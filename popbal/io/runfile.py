@@ -25,6 +25,7 @@ Example::
     tau = 1e-3                     # correlation time, s
     closure = "fick"               # or "ito"
     scaling_exponent = 1.0         # f = (s̄_H/s)^α
+    segregation = "kinetic_stress_towards_higher"  # any name of popbal.closures.SEGREGATION_CLOSURES
 
     [intruder]                     # or [mixture] sizes = [...], fractions = [...]
     size_ratios = [4.9, 3.4, 2.1]
@@ -52,7 +53,7 @@ from typing import Any, Literal, Union, get_args, get_origin, get_type_hints
 
 import numpy as np
 
-from popbal.closures import DEFAULT_CORRELATION_TIME, DEFAULT_DRAG_RATE, Closure
+from popbal.closures import DEFAULT_CORRELATION_TIME, DEFAULT_DRAG_RATE, DEFAULT_SEGREGATION, Closure, SegregationName
 from popbal.fields.default import default_field
 from popbal.fields.kinematic import KinematicField
 from popbal.fields.perpetual_avalanche import DEFAULT_SHAPE, PerpetualAvalancheParameters, perpetual_avalanche
@@ -100,12 +101,13 @@ class GridSection:
 
 @dataclass(frozen=True)
 class ModelSection:
-    """``[model]``: drag rate c (1/s), correlation time τ (s), closure, stress-scaling exponent α."""
+    """``[model]``: drag rate c (1/s), correlation time τ (s), closure, stress-scaling exponent α, segregation closure."""
 
     c: float = DEFAULT_DRAG_RATE
     tau: float = DEFAULT_CORRELATION_TIME
     closure: Closure = "fick"
     scaling_exponent: float = 1.0
+    segregation: SegregationName = DEFAULT_SEGREGATION.name  # type: ignore[assignment]
 
 
 @dataclass(frozen=True)

@@ -43,7 +43,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from popbal.checks import require_choice, require_positive
-from popbal.closures import DEFAULT_DRAG_RATE, StressScaling
+from popbal.closures import DEFAULT_DRAG_RATE, SegregationClosure, StressScaling
 from popbal.fields.grid import RectilinearGrid
 from popbal.fields.kinematic import KinematicField
 from popbal.lagrangian.kernels import flow_map
@@ -224,6 +224,7 @@ def ftle(
     c: float = DEFAULT_DRAG_RATE,
     *,
     scaling: StressScaling | None = None,
+    segregation: SegregationClosure | None = None,
     clamp: bool = False,
     progress: bool = False,
 ) -> FTLEField:
@@ -252,6 +253,8 @@ def ftle(
         Drag rate, 1/s.
     scaling : StressScaling, optional
         Kinetic-stress fraction f.
+    segregation : SegregationClosure, optional
+        Segregation closure; :data:`popbal.closures.DEFAULT_SEGREGATION` by default.
     clamp : bool
         Set negative exponents to 0. By default they are kept: the drift is
         compressible, so a seed whose neighbourhood contracts in every direction
@@ -266,7 +269,7 @@ def ftle(
         Exponents in 1/s; NaN at seeds in masked cells.
     """
     field = require_field(field)
-    params = segregation_parameters(c, 1.0, "fick", scaling)  # τ does not enter the drift
+    params = segregation_parameters(c, 1.0, "fick", scaling, segregation)  # τ does not enter the drift
     grid = seed_grid(field, seeds)
     tables = MarkerTables.intruder(field, size_ratio, params)
     result = flow_map_ftle(tables, grid, T, direction, dt, clamp=clamp, progress=progress)

@@ -35,6 +35,7 @@ from popbal.checks import require_choice, require_finite, require_positive
 from popbal.closures import (
     DEFAULT_CORRELATION_TIME,
     DEFAULT_DRAG_RATE,
+    SegregationClosure,
     SegregationParameters,
     StressScaling,
 )
@@ -210,6 +211,7 @@ def lagrangian_intruder(
     initial: str | np.ndarray = "uniform",
     snapshot_times: Sequence[float] | None = None,
     scaling: StressScaling | None = None,
+    segregation: SegregationClosure | None = None,
     progress: bool = False,
 ) -> LagrangianIntruder:
     """Advance intruder markers of size ``size_ratio · s̄`` for ``t_end`` seconds of flow.
@@ -242,6 +244,8 @@ def lagrangian_intruder(
         Times (s, in (0, t_end]) at which positions are also stored, rounded to whole steps.
     scaling : StressScaling, optional
         Kinetic-stress fraction f; the paper's s̄_H/s by default.
+    segregation : SegregationClosure, optional
+        Segregation closure; :data:`popbal.closures.DEFAULT_SEGREGATION` by default.
     progress : bool
         Show a tqdm progress bar.
 
@@ -252,7 +256,7 @@ def lagrangian_intruder(
     field = require_field(field)
     require_choice("scheme", scheme, SCHEMES)
     step, correlation = _scheme_timing(scheme, dt, tau)
-    params = segregation_parameters(c, correlation, MATCHED_CLOSURE[scheme], scaling)
+    params = segregation_parameters(c, correlation, MATCHED_CLOSURE[scheme], scaling, segregation)
     t_end = require_positive("t_end", t_end)
     seed = _require_seed(seed)
     n = _require_count(n_markers) if isinstance(initial, str) else 0

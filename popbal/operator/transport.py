@@ -8,7 +8,7 @@ from functools import cached_property
 import numpy as np
 import scipy.sparse as sp
 
-from popbal.closures import SegregationParameters, diffusivity
+from popbal.closures import SegregationClosure, SegregationParameters, diffusivity
 from popbal.fields.differences import face_interpolate
 from popbal.fields.kinematic import KinematicField
 from popbal.operator.schemes import ExponentialFitting, FaceData, FaceScheme
@@ -69,8 +69,9 @@ class IntruderTransport:
         \partial_t P + \nabla\cdot(P\,(\bar u + \hat u)) = \nabla\cdot(D \nabla P)
         \quad\text{(fick)}, \qquad \nabla\cdot\nabla\cdot(D P) \quad\text{(ito)}
 
-    Quantities that do not depend on the intruder size (face geometry, ``∇·K``,
-    the bulk face velocity) are computed once per field.
+    Quantities that do not depend on the intruder size (face geometry, the
+    segregation closure's driver such as ``∇·K``, the bulk face velocity) are
+    computed once per field.
 
     Parameters
     ----------
@@ -80,18 +81,17 @@ class IntruderTransport:
     def __init__(self, field: KinematicField) -> None:
         self.field = field
         self.grid = field.grid
+        self._drivers: dict[SegregationClosure, np.ndarray] = {}
 
     @cached_property
     def _face_data(self) -> dict[str, np.ndarray]:
         faces = self.grid.faces
-        divergence = faces.gather(*self.field.kinetic_stress_divergence)
         bulk = faces.gather(self.field.ux_face, self.field.uz_face)
         pressure = self.field.kinetic_pressure
         face_pressure = faces.gather(face_interpolate(pressure, self.grid, 0), face_interpolate(pressure, self.grid, 1))
         flat_pressure = pressure.ravel()
         area = self.grid.cell_area.ravel()
         return {
-            "divergence": divergence,
             "bulk": bulk,
             "face_pressure": face_pressure,
             "lower_pressure": flat_pressure[faces.lower],
@@ -99,6 +99,12 @@ class IntruderTransport:
             "lower_area": area[faces.lower],
             "upper_area": area[faces.upper],
         }
+
+    def driver(self, segregation: SegregationClosure) -> np.ndarray:
+        """The closure's size-independent driver normal to each open face (e.g. ``∇·K``, m/s²), cached."""
+        if segregation not in self._drivers:
+            self._drivers[segregation] = self.grid.faces.gather(*segregation.driver(self.field))
+        return self._drivers[segregation]
 
     @cached_property
     def active(self) -> np.ndarray:
@@ -109,7 +115,7 @@ class IntruderTransport:
         """Intruder drift ``ū + û`` normal to each open face, m/s."""
         fraction = params.intruder_fraction(size_ratio)
         data = self._face_data
-        return data["bulk"] + params.segregation.velocity(data["divergence"], fraction, params.c)
+        return data["bulk"] + params.segregation.velocity(self.driver(params.segregation), fraction, params.c)
 
     def rates(
         self, size_ratio: float, params: SegregationParameters, scheme: FaceScheme | None = None

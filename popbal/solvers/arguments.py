@@ -7,7 +7,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from popbal.checks import require_positive
-from popbal.closures import HarmonicScaling, KineticStressSegregation, SegregationParameters, StressScaling
+from popbal.closures import DEFAULT_SEGREGATION, HarmonicScaling, SegregationClosure, SegregationParameters, StressScaling
 from popbal.fields.kinematic import KinematicField
 
 
@@ -25,7 +25,7 @@ def segregation_parameters(
     tau: float,
     closure: str,
     scaling: StressScaling | None,
-    segregation: KineticStressSegregation | None = None,
+    segregation: SegregationClosure | None = None,
 ) -> SegregationParameters:
     """Validated parameters (c > 0, τ > 0, known closure, callable scaling, segregation closure)."""
     return SegregationParameters(
@@ -33,7 +33,7 @@ def segregation_parameters(
         tau=tau,
         closure=closure,  # type: ignore[arg-type]
         scaling=scaling or HarmonicScaling(),
-        segregation=segregation or KineticStressSegregation(),
+        segregation=DEFAULT_SEGREGATION if segregation is None else segregation,
     )
 
 

@@ -56,6 +56,10 @@ PICARD_TOLERANCE = 1e-4
 MAX_PICARD_STEPS = 60
 #: Relative residual of the inexact (GMRES) solves of the Picard steps.
 INNER_TOLERANCE = 1e-10
+
+#: GMRES iterations a Picard step may take with an earlier step's factors before it refactorises
+#: (one sparse LU costs about as much as ten preconditioned iterations).
+INNER_ITERATIONS = 8
 #: Number of earlier steps combined by Anderson acceleration.
 ANDERSON_DEPTH = 4
 
@@ -173,7 +177,9 @@ def corrected_stationary_distribution(
         solution = None
         if factors is not None:
             preconditioner = LinearOperator(reduced.shape, matvec=factors.solve)
-            solution, info = gmres(reduced, rhs, x0=guess, M=preconditioner, rtol=INNER_TOLERANCE, atol=0.0, restart=30, maxiter=2)
+            solution, info = gmres(
+                reduced, rhs, x0=guess, M=preconditioner, rtol=INNER_TOLERANCE, atol=0.0, restart=INNER_ITERATIONS, maxiter=1
+            )
             if info != 0:
                 solution = None
         if solution is None:

@@ -7,7 +7,7 @@ from collections.abc import Callable
 import numpy as np
 import pde
 
-from popbal.closures import DEFAULT_CORRELATION_TIME, DEFAULT_DRAG_RATE, Closure, StressScaling
+from popbal.closures import DEFAULT_CORRELATION_TIME, DEFAULT_DRAG_RATE, Closure, SegregationClosure, StressScaling
 from popbal.fields.kinematic import KinematicField
 from popbal.operator.kernels import density_rate
 from popbal.operator.transport import IntruderTransport
@@ -42,7 +42,7 @@ class IntruderPDE(pde.PDEBase):
         Bulk kinematics on a uniform grid.
     size_ratio : float
         Intruder size s/s̄.
-    c, tau, closure, scaling
+    c, tau, closure, scaling, segregation
         As in :func:`popbal.steady_intruder`.
     """
 
@@ -58,12 +58,13 @@ class IntruderPDE(pde.PDEBase):
         closure: Closure = "fick",
         *,
         scaling: StressScaling | None = None,
+        segregation: SegregationClosure | None = None,
     ) -> None:
         super().__init__()
         self.field = require_field(field)
         self.grid = cartesian_grid(field)
         self.size_ratio = float(size_ratio)
-        self.params = segregation_parameters(c, tau, closure, scaling)
+        self.params = segregation_parameters(c, tau, closure, scaling, segregation)
         self.rates = IntruderTransport(field).rates(self.size_ratio, self.params)
         self._area = field.grid.cell_area.ravel().copy()
 

@@ -13,7 +13,7 @@ from popbal.closures import (
     DEFAULT_CORRELATION_TIME,
     DEFAULT_DRAG_RATE,
     Closure,
-    KineticStressSegregation,
+    SegregationClosure,
     SegregationParameters,
     StressScaling,
 )
@@ -45,7 +45,7 @@ def steady_intruder(
     closure: Closure = "fick",
     *,
     scaling: StressScaling | None = None,
-    segregation: KineticStressSegregation | None = None,
+    segregation: SegregationClosure | None = None,
     solver: Solver = "auto",
     resolution: Resolution = "auto",
     scheme: Scheme = "corrected",
@@ -74,9 +74,10 @@ def steady_intruder(
         Diffusion closure (MODEL.md §3).
     scaling : StressScaling, optional
         Kinetic-stress fraction f(s, s̄_H); the paper's s̄_H/s by default.
-    segregation : KineticStressSegregation, optional
-        Sign convention of the segregation velocity; ``KineticStressSegregation("lower")``
-        (large grains towards lower kinetic stress) by default.
+    segregation : SegregationClosure, optional
+        Form and sign of the segregation velocity (:mod:`popbal.closures.segregation`);
+        :data:`popbal.closures.DEFAULT_SEGREGATION`, ``KineticStressSegregation("higher")``
+        (large grains towards higher kinetic stress, as the DEM cell measures), by default.
     solver : {"auto", "superlu", "pardiso", "iterative"}
         ``superlu``: direct sparse LU (non-negative results). ``pardiso``: the optional
         pypardiso package. ``iterative``: aggregation cascade with ILU-GMRES, for grids

@@ -12,7 +12,14 @@ import scipy.sparse as sp
 from tqdm.auto import tqdm
 
 from popbal.checks import require_time_stepping
-from popbal.closures import DEFAULT_CORRELATION_TIME, DEFAULT_DRAG_RATE, Closure, SegregationParameters, StressScaling
+from popbal.closures import (
+    DEFAULT_CORRELATION_TIME,
+    DEFAULT_DRAG_RATE,
+    Closure,
+    SegregationClosure,
+    SegregationParameters,
+    StressScaling,
+)
 from popbal.fields.kinematic import KinematicField
 from popbal.operator.transport import IntruderTransport
 from popbal.solvers.arguments import require_field, segregation_parameters
@@ -69,6 +76,7 @@ def evolve_intruder(
     tau: float = DEFAULT_CORRELATION_TIME,
     closure: Closure = "fick",
     scaling: StressScaling | None = None,
+    segregation: SegregationClosure | None = None,
     n_snapshots: int = 11,
     progress: bool = False,
 ) -> IntruderEvolution:
@@ -89,7 +97,7 @@ def evolve_intruder(
         Initial density; renormalised.
     dt : float
         Step, s; shortened so that a whole number of steps reaches ``t_end``.
-    c, tau, closure, scaling
+    c, tau, closure, scaling, segregation
         As in :func:`popbal.steady_intruder`.
     n_snapshots : int
         Number of stored, equally spaced snapshots (≥ 2, including t = 0 and ``t_end``).
@@ -102,7 +110,7 @@ def evolve_intruder(
     """
     field = require_field(field)
     t_end, dt, n_snapshots = require_time_stepping(t_end, dt, n_snapshots)
-    params = segregation_parameters(c, tau, closure, scaling)
+    params = segregation_parameters(c, tau, closure, scaling, segregation)
     transport = IntruderTransport(field)
     generator = transport.generator(size_ratio, params)
     area = field.grid.cell_area.ravel()[transport.active]

@@ -1,0 +1,360 @@
+r"""Segregation closures: the drift ``û`` of a grain of size s relative to the bulk.
+
+Every closure has the form
+
+.. math::
+    \hat u = \beta(c)\; g(f)\; \mathbf G(\mathbf x), \qquad f = \bar s_H / s,
+
+a coefficient β, a size factor g(f) and a size-independent *driver* field
+**G** built from the kinematics. The closures here:
+
+==============================  ============  ===============  ==========================================
+closure                         β             g(f)             G
+==============================  ============  ===============  ==========================================
+``KineticStressSegregation``    ∓1/c          1 − f            ∇·K (Marks et al. 2017, eq. 2.7)
+``DensityWeightedSegregation``  ∓1/c          1 − f            ∇·(φK)/φ (eq. 2.7 with its ρ̄ = ρ φ)
+``ShearGravitySegregation``     B             −ln f            γ̇ s̄ (−ĝ)   (Fan et al. 2014)
+``PressureGravitySegregation``  B             −ln f            g γ̇ s̄² / (C g s̄ + p/ρ) (−ĝ)  (TAG 2021)
+==============================  ============  ===============  ==========================================
+
+For an intruder (s̄_H = s̄) ``−ln f = ln(s/s̄)``. The kinetic-stress forms have
+``∫ φ (1 − f) ds = 0``, so they conserve volume in a mixture
+(:attr:`conserves_volume`); the gravity forms are intruder laws. The sign of the
+kinetic-stress forms is explicit: ``towards="lower"`` kinetic stress
+(``β = −1/c``, the first author's later code) or ``"higher"`` (``β = +1/c``, the
+paper's text read literally; MODEL.md §2). The DEM measurements behind the
+default are in ``validation/results/dem_segregation.md`` and ``chute.md``.
+
+References: Fan, Schlick, Umbanhowar, Ottino & Lueptow (2014), J. Fluid Mech.
+741, 252; Schlick et al. (2015), J. Fluid Mech. 765, 632; Trewhela, Ancey &
+Gray (2021), J. Fluid Mech. 916, A55 (TAG 2021).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar, Literal, Protocol, get_args, runtime_checkable
+
+import numpy as np
+
+from popbal.checks import require_choice, require_positive
+from popbal.fields.differences import cell_tensor_divergence, face_interpolate, face_tensor_divergence
+from popbal.fields.gravity import PAPER_CELL_TILT, STANDARD_GRAVITY, gravity_direction, lithostatic_pressure
+from popbal.fields.kinematic import KinematicField
+
+#: Where grains larger than the mean (f < 1) go along the kinetic-stress gradient.
+Direction = Literal["lower", "higher"]
+DIRECTIONS: tuple[str, ...] = get_args(Direction)
+
+#: Solid fraction below which φ is clipped in the density-weighted form (the dilute top layer).
+MIN_SOLID_FRACTION = 0.05
+
+#: Mean grain diameter of the paper's bed (and of the DEM cell), m.
+PAPER_GRAIN_SIZE = 6.6e-3
+
+
+@runtime_checkable
+class SegregationClosure(Protocol):
+    """What a solver needs from a segregation closure (see the module docstring)."""
+
+    conserves_volume: ClassVar[bool]
+
+    @property
+    def name(self) -> str:
+        """Label for run records."""
+        ...
+
+    def coefficient(self, c: float) -> float:
+        """β; ``c`` is the drag rate (1/s)."""
+        ...
+
+    def size_factor(self, fraction: np.ndarray | float) -> np.ndarray:
+        """g(f), dimensionless."""
+        ...
+
+    def driver(self, field: KinematicField) -> tuple[np.ndarray, np.ndarray]:
+        """G normal to the x-faces (nx + 1, nz) and z-faces (nx, nz + 1); zero on closed faces."""
+        ...
+
+    def cell_driver(self, field: KinematicField) -> np.ndarray:
+        """G at the cell centres, shape (2, nx, nz); zero outside the mask."""
+        ...
+
+    def velocity(self, driver: np.ndarray | float, fraction: np.ndarray | float, c: float) -> np.ndarray:
+        """``û = β g(f) G`` from any component of the driver."""
+        ...
+
+
+class _ClosureForm:
+    """``û = β(c) g(f) G``: the product every closure shares."""
+
+    def velocity(self, driver: np.ndarray | float, fraction: np.ndarray | float, c: float) -> np.ndarray:
+        """``û = β g(f) G`` (m/s) from the driver (any component, face- or cell-centred), f and c (1/s)."""
+        return self.coefficient(c) * self.size_factor(fraction) * np.asarray(driver)  # type: ignore[attr-defined]
+
+
+class _KineticStressForm(_ClosureForm):
+    """β = ∓1/c and g = 1 − f."""
+
+    conserves_volume: ClassVar[bool] = True
+    towards: Direction
+
+    def coefficient(self, c: float) -> float:
+        """``−1/c`` (towards lower kinetic stress) or ``+1/c`` (higher), s."""
+        return (-1.0 if self.towards == "lower" else 1.0) / require_positive("c (drag rate)", c)
+
+    def size_factor(self, fraction: np.ndarray | float) -> np.ndarray:
+        """``1 − f``."""
+        return 1.0 - np.asarray(fraction)
+
+
+@dataclass(frozen=True)
+class KineticStressSegregation(_KineticStressForm):
+    """Segregation driven by the kinetic stress: ``û = ∓(1 − f) ∇·K / c``.
+
+    Parameters
+    ----------
+    towards : {"lower", "higher"}
+        Where large grains (f < 1) go: ``"lower"`` kinetic stress (``û = −(1 − f)∇·K/c``)
+        or ``"higher"`` (``û = +(1 − f)∇·K/c``, the paper's text taken literally).
+
+    Examples
+    --------
+    >>> float(KineticStressSegregation().velocity(1.0, 0.5, 2.0)), float(KineticStressSegregation("lower").velocity(1.0, 0.5, 2.0))
+    (0.25, -0.25)
+    """
+
+    towards: Direction = "higher"
+
+    def __post_init__(self) -> None:
+        require_choice("towards", self.towards, DIRECTIONS)
+
+    @property
+    def name(self) -> str:
+        """``kinetic_stress_towards_<direction>``."""
+        return f"kinetic_stress_towards_{self.towards}"
+
+    def driver(self, field: KinematicField) -> tuple[np.ndarray, np.ndarray]:
+        """``∇·K`` normal to each face, m/s²."""
+        return field.kinetic_stress_divergence
+
+    def cell_driver(self, field: KinematicField) -> np.ndarray:
+        """``∇·K`` at the cell centres, m/s², shape (2, nx, nz)."""
+        return np.where(field.mask[None], cell_tensor_divergence(field.Kxx, field.Kxz, field.Kzz, field.grid), 0.0)
+
+
+@dataclass(frozen=True)
+class DensityWeightedSegregation(_KineticStressForm):
+    """The paper's eq. (2.7) with its bulk density: ``û = ∓(1 − f) ∇·(φK) / (φ c)``.
+
+    The paper's kinetic stress ``σ_k = ρ̄⟨u'⊗u'⟩`` carries the bulk density
+    ``ρ̄ = ρ φ``; where the packing is loose (the free surface)
+    ``∇·(φK)/φ = ∇·K + K·∇ln φ`` differs from ``∇·K``. Needs a field with
+    :attr:`~popbal.fields.KinematicField.solid_fraction`.
+
+    Parameters
+    ----------
+    towards : {"lower", "higher"}
+        As for :class:`KineticStressSegregation`.
+    min_solid_fraction : float
+        φ is clipped below this (dilute cells), dimensionless.
+    """
+
+    towards: Direction = "higher"
+    min_solid_fraction: float = MIN_SOLID_FRACTION
+
+    def __post_init__(self) -> None:
+        require_choice("towards", self.towards, DIRECTIONS)
+        if not 0 < self.min_solid_fraction < 1:
+            raise ValueError(f"min_solid_fraction must lie in (0, 1), got {self.min_solid_fraction!r}")
+
+    @property
+    def name(self) -> str:
+        """``density_weighted_towards_<direction>``."""
+        return f"density_weighted_towards_{self.towards}"
+
+    def _solid_fraction(self, field: KinematicField) -> np.ndarray:
+        if field.solid_fraction is None:
+            raise ValueError(
+                "DensityWeightedSegregation needs the field's solid_fraction (the fraction of each cell covered "
+                "by grains); pass solid_fraction= when building the KinematicField (DEM fields carry it), or use "
+                "KineticStressSegregation"
+            )
+        return np.where(field.mask, np.clip(field.solid_fraction, self.min_solid_fraction, None), 1.0)
+
+    def driver(self, field: KinematicField) -> tuple[np.ndarray, np.ndarray]:
+        """``∇·(φK)/φ`` normal to each face (φ interpolated to the face), m/s²."""
+        phi, grid = self._solid_fraction(field), field.grid
+        weighted = face_tensor_divergence(phi * field.Kxx, phi * field.Kxz, phi * field.Kzz, grid)
+        out = []
+        for axis, component in enumerate(weighted):
+            face_phi = face_interpolate(phi, grid, axis)
+            out.append(np.divide(component, face_phi, out=np.zeros_like(component), where=face_phi > 0))
+        return out[0], out[1]
+
+    def cell_driver(self, field: KinematicField) -> np.ndarray:
+        """``∇·(φK)/φ`` at the cell centres, m/s², shape (2, nx, nz)."""
+        phi, grid = self._solid_fraction(field), field.grid
+        weighted = cell_tensor_divergence(phi * field.Kxx, phi * field.Kxz, phi * field.Kzz, grid) / phi
+        return np.where(field.mask[None], weighted, 0.0)
+
+
+class _GravityForm(_ClosureForm):
+    """β = B, g = −ln f = ln(s/s̄_H), G along −ĝ with a magnitude from the kinematics."""
+
+    conserves_volume: ClassVar[bool] = False
+    B: float
+    grain_size: float
+    tilt: float
+
+    def _check(self) -> None:
+        require_positive("B", self.B)
+        require_positive("grain_size (mean grain diameter, m)", self.grain_size)
+        gravity_direction(self.tilt)
+
+    def coefficient(self, c: float) -> float:
+        """B (dimensionless); the drag rate c does not enter."""
+        return float(self.B)
+
+    def size_factor(self, fraction: np.ndarray | float) -> np.ndarray:
+        """``−ln f`` (= ln(s/s̄) for an intruder)."""
+        return -np.log(np.asarray(fraction, dtype=float))
+
+    def _magnitude(self, field: KinematicField) -> np.ndarray:
+        raise NotImplementedError
+
+    def cell_driver(self, field: KinematicField) -> np.ndarray:
+        """G at the cell centres, m/s, shape (2, nx, nz)."""
+        up = -np.asarray(gravity_direction(self.tilt))
+        return np.where(field.mask[None], up[:, None, None] * self._magnitude(field)[None], 0.0)
+
+    def driver(self, field: KinematicField) -> tuple[np.ndarray, np.ndarray]:
+        """G normal to each face (its magnitude interpolated to the face), m/s."""
+        up = -np.asarray(gravity_direction(self.tilt))
+        magnitude = self._magnitude(field)
+        return up[0] * face_interpolate(magnitude, field.grid, 0), up[1] * face_interpolate(magnitude, field.grid, 1)
+
+
+@dataclass(frozen=True)
+class ShearGravitySegregation(_GravityForm):
+    """Large grains rise against gravity at a rate set by the shear: ``û = B γ̇ s̄ ln(s/s̄_H) (−ĝ)``.
+
+    The scaling of Fan et al. (2014) and Schlick et al. (2015), ``w_s = C_s γ̇ d ln R``.
+
+    Parameters
+    ----------
+    B : float
+        Dimensionless coefficient; 0.42 is the pooled fit to the DEM cell's
+        tracked intruders (``validation/results/dem_segregation.md``).
+    grain_size : float
+        Mean grain diameter s̄, m.
+    tilt : float
+        Inclination of the base, degrees (gravity from :func:`popbal.fields.gravity.gravity_direction`).
+    """
+
+    B: float = 0.42
+    grain_size: float = PAPER_GRAIN_SIZE
+    tilt: float = PAPER_CELL_TILT
+
+    def __post_init__(self) -> None:
+        self._check()
+
+    @property
+    def name(self) -> str:
+        """``shear_gravity``."""
+        return "shear_gravity"
+
+    def _magnitude(self, field: KinematicField) -> np.ndarray:
+        return field.shear_rate * self.grain_size
+
+
+@dataclass(frozen=True)
+class PressureGravitySegregation(_GravityForm):
+    """Trewhela, Ancey & Gray's law: ``û = B g γ̇ s̄² ln(s/s̄_H) / (C g s̄ + p/ρ) (−ĝ)``.
+
+    ``p/ρ = g cos θ ∫_z^top φ dz`` is the lithostatic contact pressure over the
+    grain density, from the field's solid fraction (or ``packing_fraction``
+    where the field has none).
+
+    Parameters
+    ----------
+    B : float
+        Dimensionless coefficient; 1.89 is the pooled fit to the DEM cell's tracked
+        intruders (the chute's rising intruders give 1.1).
+    grain_size : float
+        Mean grain diameter s̄, m.
+    tilt : float
+        Inclination of the base, degrees.
+    pressure_constant : float
+        C of the law (dimensionless; 0.2 in the DEM analysis).
+    packing_fraction : float or None
+        Uniform solid fraction used when the field carries none; ``None`` requires the field's.
+    """
+
+    B: float = 1.89
+    grain_size: float = PAPER_GRAIN_SIZE
+    tilt: float = PAPER_CELL_TILT
+    pressure_constant: float = 0.2
+    packing_fraction: float | None = None
+
+    def __post_init__(self) -> None:
+        self._check()
+        require_positive("pressure_constant", self.pressure_constant)
+        if self.packing_fraction is not None and not 0 < self.packing_fraction <= 1:
+            raise ValueError(f"packing_fraction must lie in (0, 1], got {self.packing_fraction!r}")
+
+    @property
+    def name(self) -> str:
+        """``pressure_gravity``."""
+        return "pressure_gravity"
+
+    def _magnitude(self, field: KinematicField) -> np.ndarray:
+        if field.solid_fraction is not None:
+            phi = field.solid_fraction
+        elif self.packing_fraction is not None:
+            phi = np.full(field.shape, float(self.packing_fraction))
+        else:
+            raise ValueError(
+                "PressureGravitySegregation needs a solid fraction for the lithostatic pressure: the field has "
+                "none; pass solid_fraction= to the KinematicField or packing_fraction= to the closure"
+            )
+        g, s = STANDARD_GRAVITY, self.grain_size
+        normal = g * abs(gravity_direction(self.tilt)[1])
+        pressure = lithostatic_pressure(field.grid, phi, normal)
+        return g * field.shear_rate * s**2 / (self.pressure_constant * g * s + pressure)
+
+
+#: Names of the closures of :data:`SEGREGATION_CLOSURES`.
+SegregationName = Literal[
+    "kinetic_stress_towards_higher",
+    "kinetic_stress_towards_lower",
+    "density_weighted_towards_higher",
+    "density_weighted_towards_lower",
+    "shear_gravity",
+    "pressure_gravity",
+]
+
+#: The closures by name, each with its default parameters.
+SEGREGATION_CLOSURES: dict[str, SegregationClosure] = {
+    closure.name: closure
+    for closure in (
+        KineticStressSegregation("higher"),
+        KineticStressSegregation("lower"),
+        DensityWeightedSegregation("higher"),
+        DensityWeightedSegregation("lower"),
+        ShearGravitySegregation(),
+        PressureGravitySegregation(),
+    )
+}
+
+
+def segregation_closure(name: SegregationName | str) -> SegregationClosure:
+    """A closure by its :attr:`name`, with default parameters.
+
+    Examples
+    --------
+    >>> segregation_closure("kinetic_stress_towards_lower")
+    KineticStressSegregation(towards='lower')
+    """
+    require_choice("segregation closure", name, tuple(SEGREGATION_CLOSURES))
+    return SEGREGATION_CLOSURES[name]
