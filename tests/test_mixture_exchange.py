@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from popbal import perpetual_avalanche
-from popbal.closures import diffusivity, segregation_velocity
+from popbal.closures import HarmonicScaling, KineticStressSegregation, PowerLawScaling, diffusivity
+from popbal.mixture.arguments import mixture_parameters
 from popbal.mixture.exchange import MixtureExchange
 from popbal.mixture.geometry import MixtureGeometry
 from popbal.operator.scharfetter_gummel import bernoulli, bernoulli_derivative, face_coefficients, fitted_coefficients
@@ -59,35 +60,78 @@ def test_fitted_coefficients_are_the_core_coefficients_with_their_derivatives(rn
 def test_classes_add_up_to_the_bulk_flux_on_every_face(
     geometry: MixtureGeometry, rng: np.random.Generator, diffusion: str
 ) -> None:
-    exchange = MixtureExchange(geometry, np.array([0.5, 1.0, 2.0, 4.0]), C, TAU, diffusion)  # type: ignore[arg-type]
+    exchange = MixtureExchange(geometry, np.array([0.5, 1.0, 2.0, 4.0]), mixture_parameters(C, TAU, diffusion))
     state = exchange.evaluate(random_state(rng, 4, geometry.n_cells))
-    scale = np.abs(state.coefficients.a * state.phi[:, geometry.lower]).sum(axis=0)
-    np.testing.assert_allclose(state.flux.sum(axis=0), geometry.bulk_velocity, rtol=0, atol=1e-15 * scale.max())
+    lower, upper = state.phi[:, geometry.lower].T, state.phi[:, geometry.upper].T
+    flux = state.a * lower - state.b * upper
+    scale = np.abs(state.a * lower).sum(axis=1)
+    np.testing.assert_allclose(flux.sum(axis=1), geometry.bulk_velocity, rtol=0, atol=1e-15 * scale.max())
     np.testing.assert_allclose(state.residual.sum(axis=0), 0.0, atol=1e-15 * state.gross.max())
-    assert np.all(state.coefficients.a >= 0) and np.all(state.coefficients.b >= 0)
+    assert np.all(state.a >= 0) and np.all(state.b >= 0)
 
 
 def test_a_class_of_no_inventory_gets_the_intruder_coefficients(geometry: MixtureGeometry) -> None:
     """Bed of size 1 and an absent class of size 3: its face coefficients are the intruder's."""
     ratio = 3.0
-    exchange = MixtureExchange(geometry, np.array([1.0, ratio]), C, TAU, "class")
+    exchange = MixtureExchange(geometry, np.array([1.0, ratio]), mixture_parameters(C, TAU, "class"))
     phi = np.zeros((2, geometry.n_cells))
     phi[0] = 1.0
     state = exchange.evaluate(phi)
     np.testing.assert_allclose(state.drift, 0.0, atol=1e-17)
     fraction = 1.0 / ratio
-    drift = geometry.bulk_velocity + segregation_velocity(geometry.stress_divergence, fraction, C)
+    drift = geometry.bulk_velocity + exchange.params.segregation.velocity(geometry.driver, fraction, C)
     d = diffusivity(geometry.pressure, fraction, TAU)
     a, b = face_coefficients(drift, d, d, d, geometry.spacing, "fick")
-    np.testing.assert_allclose(state.coefficients.a[1], a, rtol=1e-12, atol=1e-17)
-    np.testing.assert_allclose(state.coefficients.b[1], b, rtol=1e-12, atol=1e-17)
+    np.testing.assert_allclose(state.a[:, 1], a, rtol=1e-12, atol=1e-17)
+    np.testing.assert_allclose(state.b[:, 1], b, rtol=1e-12, atol=1e-17)
 
 
-@pytest.mark.parametrize("diffusion", ["class", "common"])
-def test_analytic_jacobian_matches_finite_differences(
-    geometry: MixtureGeometry, rng: np.random.Generator, diffusion: str
+class SoftenedScaling:
+    """A stress scaling that is not a power law: ``f = (s̄_H/s) / (1 + 0.2 ln²(s̄_H/s))``."""
+
+    def __call__(self, size, harmonic_mean_size):
+        ratio = np.asarray(harmonic_mean_size) / np.asarray(size)
+        return ratio / (1.0 + 0.2 * np.log(ratio) ** 2)
+
+
+@pytest.mark.parametrize("closure", ["fick", "ito"])
+def test_a_class_of_no_inventory_gets_the_intruder_coefficients_of_either_closure(
+    geometry: MixtureGeometry, closure: str
 ) -> None:
-    exchange = MixtureExchange(geometry, np.array([1.0, 2.0, 3.5]), C, TAU, diffusion)  # type: ignore[arg-type]
+    ratio, scaling = 2.5, PowerLawScaling(0.7)
+    params = mixture_parameters(C, TAU, "class", closure, scaling, KineticStressSegregation("lower"))
+    exchange = MixtureExchange(geometry, np.array([1.0, ratio]), params)
+    phi = np.zeros((2, geometry.n_cells))
+    phi[0] = 1.0
+    state = exchange.evaluate(phi)
+    fraction = scaling(ratio, 1.0)
+    drift = geometry.bulk_velocity + params.segregation.velocity(geometry.driver, fraction, C) + state.drift
+    cell = diffusivity(geometry.cell_pressure, fraction, TAU)
+    a, b = face_coefficients(
+        drift, diffusivity(geometry.pressure, fraction, TAU), cell[geometry.lower], cell[geometry.upper],
+        geometry.spacing, closure,
+    )  # fmt: skip
+    np.testing.assert_allclose(state.a[:, 1], a, rtol=1e-12, atol=1e-17)
+    np.testing.assert_allclose(state.b[:, 1], b, rtol=1e-12, atol=1e-17)
+
+
+@pytest.mark.parametrize(
+    ("diffusion", "closure", "scaling"),
+    [
+        ("class", "fick", HarmonicScaling()),
+        ("common", "fick", HarmonicScaling()),
+        ("class", "ito", HarmonicScaling()),
+        ("class", "ito", PowerLawScaling(1.5)),
+        ("class", "fick", SoftenedScaling()),
+        ("class", "ito", SoftenedScaling()),
+    ],
+    ids=["class-fick", "common-fick", "class-ito", "class-ito-power", "class-fick-generic", "class-ito-generic"],
+)
+def test_analytic_jacobian_matches_finite_differences(
+    geometry: MixtureGeometry, rng: np.random.Generator, diffusion: str, closure: str, scaling
+) -> None:
+    params = mixture_parameters(C, TAU, diffusion, closure, scaling)
+    exchange = MixtureExchange(geometry, np.array([1.0, 2.0, 3.5]), params)
     phi = random_state(rng, 3, geometry.n_cells)
     direction = rng.standard_normal(phi.shape)
     state = exchange.evaluate(phi)

@@ -7,8 +7,14 @@ import pytest
 from analytic import column_field, observed_order
 
 from popbal import KinematicField, default_field, perpetual_avalanche, steady_intruder
+from popbal.closures import HarmonicScaling, KineticStressSegregation, PowerLawScaling, ShearGravitySegregation
 from popbal.mixture import size_classes, steady_mixture
-from popbal.mixture.column import exact_column_fractions, exact_column_inventories
+from popbal.mixture.column import (
+    closed_form_fractions,
+    exact_column_fractions,
+    exact_column_inventories,
+    zero_flux_states,
+)
 from popbal.statistics import l1_distance
 
 C, TAU, DEPTH = 22.0, 0.02, 0.1  # τ as in the intruder column tests: a moderate segregation over the column
@@ -34,46 +40,98 @@ def test_a_class_of_tiny_inventory_is_the_intruder(small_field: KinematicField, 
     assert distance < 1e-3  # the issue's tolerance; the distance is O(inventory) = O(1e-6)
 
 
-def column_errors(sizes: np.ndarray, reference: np.ndarray, diffusion: str, cells: np.ndarray) -> np.ndarray:
+def column_errors(
+    sizes: np.ndarray, reference: np.ndarray, diffusion: str, cells: np.ndarray, **closures
+) -> np.ndarray:
     """Mean |φ − φ_exact| over cells and classes of the discrete column state with the exact inventories."""
     errors = []
     for n in cells:
         field = column_field(falling_pressure, int(n), DEPTH)
         inventories = exact_column_inventories(
-            field.grid.z_edges, falling_pressure, sizes, reference, DEPTH / 2, C, TAU, diffusion
+            field.grid.z_edges, falling_pressure, sizes, reference, DEPTH / 2, C, TAU, diffusion, **closures
         )
-        state = steady_mixture(field, sizes, inventories / DEPTH, c=C, tau=TAU, diffusion=diffusion)
-        exact = exact_column_fractions(field.z, falling_pressure, sizes, reference, DEPTH / 2, C, TAU, diffusion)
+        state = steady_mixture(field, sizes, inventories / DEPTH, c=C, tau=TAU, diffusion=diffusion, **closures)
+        exact = exact_column_fractions(
+            field.z, falling_pressure, sizes, reference, DEPTH / 2, C, TAU, diffusion, **closures
+        )
         errors.append(np.mean(np.abs(state.phi[0] - exact)))
         assert state.sum_error < 1e-12 and state.inventory_error.max() < 1e-12
     return np.array(errors)
 
 
-@pytest.mark.parametrize("diffusion", ["class", "common"])
-@pytest.mark.parametrize(
-    ("sizes", "reference"),
-    [([1.0, 2.0], [0.5, 0.5]), ([1.0, 1.5, 2.5], [0.3, 0.4, 0.3])],
-    ids=["bidisperse", "tridisperse"],
-)
-def test_column_converges_to_the_exact_zero_flux_state(
-    sizes: list[float], reference: list[float], diffusion: str
-) -> None:
+BIDISPERSE = ([1.0, 2.0], [0.5, 0.5])
+TRIDISPERSE = ([1.0, 1.5, 2.5], [0.3, 0.4, 0.3])
+COLUMN_CASES = {
+    # harmonic scaling and fick: closed forms
+    "bidisperse-class-fick-lower": (BIDISPERSE, "class", "fick", HarmonicScaling(), "lower"),
+    "bidisperse-common-fick-lower": (BIDISPERSE, "common", "fick", HarmonicScaling(), "lower"),
+    "tridisperse-class-fick-higher": (TRIDISPERSE, "class", "fick", HarmonicScaling(), "higher"),
+    "tridisperse-common-fick-higher": (TRIDISPERSE, "common", "fick", HarmonicScaling(), "higher"),
+    # ito and power laws: the zero-flux ODE in ln p
+    "bidisperse-class-ito-lower": (BIDISPERSE, "class", "ito", HarmonicScaling(), "lower"),
+    "tridisperse-common-ito-higher": (TRIDISPERSE, "common", "ito", HarmonicScaling(), "higher"),
+    "tridisperse-class-fick-power0.5-lower": (TRIDISPERSE, "class", "fick", PowerLawScaling(0.5), "lower"),
+    "bidisperse-common-fick-power1.5-higher": (BIDISPERSE, "common", "fick", PowerLawScaling(1.5), "higher"),
+    "tridisperse-class-ito-power1.5-higher": (TRIDISPERSE, "class", "ito", PowerLawScaling(1.5), "higher"),
+}
+
+
+@pytest.mark.parametrize("case", COLUMN_CASES)
+def test_column_converges_to_the_exact_zero_flux_state(case: str) -> None:
+    (sizes, reference), diffusion, closure, scaling, towards = COLUMN_CASES[case]
     cells = np.array([10, 20, 40, 80, 160])
-    errors = column_errors(np.array(sizes), np.array(reference), diffusion, cells)
+    closures = {"closure": closure, "scaling": scaling, "segregation": KineticStressSegregation(towards)}
+    errors = column_errors(np.array(sizes), np.array(reference), diffusion, cells, **closures)
     order = observed_order(1.0 / cells, errors)
-    print(f"\ncolumn, {len(sizes)} classes, {diffusion} diffusion: errors {errors}, observed order {order:.3f}")
+    print(f"\ncolumn {case}: errors {errors}, observed order {order:.3f}")
     assert order > 1.9  # exponential fitting with face-centred coefficients: second order
     assert errors[-1] < 1e-5
 
 
+@pytest.mark.parametrize("towards", ["lower", "higher"])
 @pytest.mark.parametrize("diffusion", ["class", "common"])
-def test_mean_size_grows_with_height_where_kinetic_pressure_falls(diffusion: str) -> None:
+def test_zero_flux_ode_reproduces_the_closed_forms(diffusion: str, towards: str) -> None:
+    z = np.linspace(0.0, DEPTH, 41)
+    sizes, reference = np.array(TRIDISPERSE[0]), np.array(TRIDISPERSE[1])
+    segregation = KineticStressSegregation(towards)
+    closed = closed_form_fractions(z, falling_pressure, sizes, reference, DEPTH / 3, C, TAU, diffusion, segregation)
+    log_p = np.log(falling_pressure(z))
+    beta = segregation.coefficient(C)
+    ode = zero_flux_states(
+        log_p, sizes, reference, float(np.log(falling_pressure(DEPTH / 3))), beta, TAU, diffusion, "fick",
+        HarmonicScaling(),
+    )  # fmt: skip
+    assert np.abs(closed - reference).max() > 0.1  # a strongly segregated column
+    np.testing.assert_allclose(ode, closed, rtol=0, atol=1e-10)  # ODE tolerance 1e-12 over ~40 e-foldings of φ_k
+
+
+@pytest.mark.parametrize(("towards", "rising"), [("lower", True), ("higher", False)])
+@pytest.mark.parametrize("diffusion", ["class", "common"])
+def test_mean_size_follows_the_direction_where_kinetic_pressure_falls(
+    diffusion: str, towards: str, rising: bool
+) -> None:
     field = column_field(falling_pressure, 40, DEPTH)
-    state = steady_mixture(field, size_classes(lognormal=(1.0, 0.3), n=5), c=C, tau=TAU, diffusion=diffusion)
-    mean = state.mean_size[0]
-    assert np.all(np.diff(mean) > 0)
-    assert np.all(np.diff(state.harmonic_mean_size[0]) > 0)
-    assert np.all(np.diff(state.select(4)[0]) > 0) and np.all(np.diff(state.select(0)[0]) < 0)
+    state = steady_mixture(
+        field,
+        size_classes(lognormal=(1.0, 0.3), n=5),
+        c=C,
+        tau=TAU,
+        diffusion=diffusion,
+        segregation=KineticStressSegregation(towards),
+    )
+    sign = 1.0 if rising else -1.0
+    assert np.all(sign * np.diff(state.mean_size[0]) > 0)
+    assert np.all(sign * np.diff(state.harmonic_mean_size[0]) > 0)
+    assert np.all(sign * np.diff(state.select(4)[0]) > 0) and np.all(sign * np.diff(state.select(0)[0]) < 0)
+
+
+def test_closures_that_do_not_conserve_volume_are_refused(small_field: KinematicField) -> None:
+    with pytest.raises(ValueError, match="does not conserve volume"):
+        steady_mixture(small_field, [1.0, 2.0], [0.5, 0.5], segregation=ShearGravitySegregation())
+    with pytest.raises(TypeError, match="segregation must be a segregation closure"):
+        steady_mixture(small_field, [1.0, 2.0], [0.5, 0.5], segregation="higher")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="unknown closure"):
+        steady_mixture(small_field, [1.0, 2.0], [0.5, 0.5], closure="stratonovich")  # type: ignore[arg-type]
 
 
 def test_conservation_and_bounds_on_a_masked_stretched_grid() -> None:

@@ -7,6 +7,7 @@ import pde
 import pytest
 
 from popbal import KinematicField, perpetual_avalanche
+from popbal.closures import HarmonicScaling, KineticStressSegregation, PowerLawScaling
 from popbal.mixture import MixturePDE, evolve_mixture, size_classes, steady_mixture
 
 
@@ -61,13 +62,25 @@ def tiny_field() -> KinematicField:
     return perpetual_avalanche((31, 6))
 
 
-def test_pypde_numba_rate_matches_numpy_reference(tiny_field: KinematicField, rng: np.random.Generator) -> None:
-    for diffusion in ("class", "common"):
-        eq = MixturePDE(tiny_field, [1.0, 2.0, 3.0], diffusion=diffusion)
+@pytest.mark.parametrize(
+    ("diffusion", "closure", "scaling"),
+    [("class", "fick", HarmonicScaling()), ("common", "fick", HarmonicScaling()), ("class", "ito", PowerLawScaling(1.5))],
+)
+def test_pypde_numba_rate_matches_numpy_reference(
+    tiny_field: KinematicField, rng: np.random.Generator, diffusion: str, closure: str, scaling
+) -> None:
+    """The compiled rate evaluates f = (s̄_H/s)^α inline; the numpy reference goes through the scaling object."""
+    for towards in ("lower", "higher"):
+        segregation = KineticStressSegregation(towards)
+        eq = MixturePDE(
+            tiny_field, [1.0, 2.0, 3.0], diffusion=diffusion, closure=closure, scaling=scaling, segregation=segregation
+        )
         phi = rng.random(tiny_field.shape + (3,)) + 0.1
         state = eq.initial_state(phi / phi.sum(axis=-1, keepdims=True))
         rhs = eq.make_pde_rhs(state, backend="numba")
         eq.check_rhs_consistency(rhs, state, tol=1e-10)
+    with pytest.raises(ValueError, match="HarmonicScaling and PowerLawScaling only"):
+        MixturePDE(tiny_field, [1.0, 2.0], scaling=lambda size, mean: mean / size)  # type: ignore[arg-type]
 
 
 def test_pypde_path_agrees_with_implicit_path(tiny_field: KinematicField) -> None:

@@ -7,6 +7,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from popbal.checks import require_choice, require_finite, require_positive, require_shape
+from popbal.closures import CLOSURES, DEFAULT_SEGREGATION, HarmonicScaling, SegregationClosure, StressScaling
 from popbal.fields.kinematic import KinematicField
 from popbal.mixture.exchange import DIFFUSION_OPTIONS, MixtureExchange
 from popbal.mixture.geometry import MixtureGeometry
@@ -18,11 +19,44 @@ from popbal.mixture.size_classes import SizeClasses, size_classes
 INITIAL_SUM_TOLERANCE = 1e-12
 
 
-def mixture_parameters(c: float, tau: float, diffusion: str) -> MixtureParameters:
-    """Validated c > 0 (1/s), τ > 0 (s) and diffusion option."""
+def mixture_parameters(
+    c: float,
+    tau: float,
+    diffusion: str,
+    closure: str = "fick",
+    scaling: StressScaling = HarmonicScaling(),
+    segregation: SegregationClosure = DEFAULT_SEGREGATION,
+) -> MixtureParameters:
+    """Validated c > 0 (1/s), τ > 0 (s), diffusion and closure options, stress scaling and segregation closure.
+
+    Raises
+    ------
+    ValueError
+        For a segregation closure that does not conserve volume (its size factor
+        is not ``1 − f``, e.g. the gravity-driven intruder laws): in a mixture its
+        class velocities would not add up to zero.
+    TypeError
+        For a scaling that is not callable or a segregation that is not a closure object.
+    """
     require_choice("diffusion", diffusion, DIFFUSION_OPTIONS)
+    require_choice("closure", closure, CLOSURES)
+    if not callable(scaling):
+        raise TypeError(f"scaling must be callable f(size, harmonic_mean_size), got {scaling!r}")
+    if not isinstance(segregation, SegregationClosure):
+        raise TypeError(f"segregation must be a segregation closure (e.g. popbal.closures.KineticStressSegregation()), got {segregation!r}")
+    if not segregation.conserves_volume:
+        raise ValueError(
+            f"the segregation closure {segregation.name} does not conserve volume (its size factor is not 1 − f), "
+            "so it cannot drive a mixture; use a kinetic-stress form (KineticStressSegregation or "
+            "DensityWeightedSegregation)"
+        )
     return MixtureParameters(
-        require_positive("c (drag rate)", c), require_positive("tau (correlation time)", tau), diffusion
+        require_positive("c (drag rate)", c),
+        require_positive("tau (correlation time)", tau),
+        diffusion,
+        closure,
+        scaling,
+        segregation,
     )
 
 
@@ -72,17 +106,14 @@ def mixture_problem(
     field: KinematicField,
     sizes: SizeClasses | Sequence[float] | np.ndarray,
     fractions: Sequence[float] | np.ndarray | None,
-    c: float,
-    tau: float,
-    diffusion: str,
-) -> tuple[MixtureParameters, MixtureGeometry, SizeClasses, np.ndarray, MixtureNewton]:
-    """Validated parameters, geometry, classes, initial φ (N, n_active) and the Newton system.
+    params: MixtureParameters,
+) -> tuple[MixtureGeometry, SizeClasses, np.ndarray, MixtureNewton]:
+    """Geometry, classes, initial φ (N, n_active) and the Newton system of validated parameters.
 
     The class inventories are fixed by the initial composition.
     """
-    params = mixture_parameters(c, tau, diffusion)
-    geometry = MixtureGeometry.from_field(field)
+    geometry = MixtureGeometry.from_field(field, params.segregation)
     classes, phi = initial_composition(geometry, sizes, fractions)
-    exchange = MixtureExchange(geometry, classes.sizes, params.c, params.tau, params.diffusion)  # type: ignore[arg-type]
-    return params, geometry, classes, phi, MixtureNewton(exchange, phi @ geometry.volume)
+    exchange = MixtureExchange(geometry, classes.sizes, params)
+    return geometry, classes, phi, MixtureNewton(exchange, phi @ geometry.volume)
 

@@ -37,8 +37,12 @@ than that wherever ``û < 0 < ū`` at high cell Péclet number (most of the defa
 cell), so such a scheme cannot have the intruder equation as its limit.
 
 Face values: ``s̄_H = 1/μ`` with ``μ = Σ_r φ_r/s_r`` linearly interpolated to the
-face, ``f_k = s̄_H/s_k``, ``û_k = −(1 − f_k)(∇·K)/c`` and ``D_k = f_k τ p_k`` (class
-diffusion) or ``τ p_k`` for every class (common diffusion).
+face, ``f_k = f(s_k, s̄_H)`` of the stress scaling, ``û_k = β (1 − f_k) G`` of the
+segregation closure (coefficient β, driver G normal to the face; only closures
+with the size factor ``1 − f`` conserve volume in a mixture) and ``D_k = f_k τ p_k``
+(class diffusion) or ``τ p_k`` for every class (common diffusion). For ``ito``
+the flux is ``φ_k (ū + û_k + W) − ∇(D_k φ_k)`` and the cell diffusivities use the
+cell's own μ. The face loops are compiled (:mod:`popbal.mixture.kernels`).
 """
 
 from __future__ import annotations
@@ -48,26 +52,28 @@ from typing import Literal, get_args
 
 import numpy as np
 
+from popbal.closures import HarmonicScaling, PowerLawScaling, StressScaling
 from popbal.mixture.geometry import MixtureGeometry
-from popbal.operator.scharfetter_gummel import FittedCoefficients, fitted_coefficients
+from popbal.mixture.kernels import exchange_faces, jacobian_product
+from popbal.mixture.results import MixtureParameters
 
 #: ``class``: D_k = f_k τ p_k (MODEL.md §4); ``common``: D = τ p_k for every class.
 Diffusion = Literal["class", "common"]
 DIFFUSION_OPTIONS: tuple[str, ...] = get_args(Diffusion)
 
-#: Largest number of safeguarded Newton iterations for the common drift of a face.
-MAX_DRIFT_ITERATIONS = 200
+#: Relative step in μ of the central difference that gives ∂f/∂μ of a stress scaling other than a power law.
+SCALING_STEP = 1e-6
 
 
 @dataclass(frozen=True, eq=False)
 class ExchangeState:
     """Face fluxes of one mixture state, with the factors of the analytic Jacobian.
 
-    With ``x_L, x_U`` the perturbations of the (N, n_faces) face values, the flux
-    perturbation is ``a x_L − b x_U + m δμ + e δW`` with
-    ``δμ = Σ_r (λ_L x_{r,L} + λ_U x_{r,U})/s_r`` and
-    ``δW = −(Σ_r (c_L x_{r,L} + c_U x_{r,U}) + G_μ δμ)/G_W`` (implicit function theorem
-    on the face balance).
+    With ``x_L, x_U`` the perturbations of the lower and upper cell values, the
+    flux perturbation of class k is
+    ``a_k x_kL − b_k x_kU + m_kL δμ_L + m_kU δμ_U + e_k δW`` with
+    ``δμ = Σ_r x_r/s_r`` in each cell and δW from the face balance
+    (:func:`popbal.mixture.kernels.jacobian_product`).
 
     Attributes
     ----------
@@ -75,34 +81,60 @@ class ExchangeState:
         Volume fractions.
     drift : ndarray, shape (n_faces,)
         Common drift W, m/s.
-    coefficients : FittedCoefficients
-        ``a``, ``b`` and derivatives, each (N, n_faces).
-    flux : ndarray, shape (N, n_faces)
-        ``a φ_L − b φ_U``, m/s, positive from lower to upper cell.
+    a, b : ndarray, shape (n_faces, N)
+        Flux coefficients ``flux = a φ_L − b φ_U``, ≥ 0, m/s.
+    flux_drift : ndarray, shape (n_faces, N)
+        ``e = ∂flux/∂W`` (dimensionless).
+    mu_lower, mu_upper : ndarray, shape (n_faces, N)
+        ``m_L = ∂flux/∂μ_L`` and ``m_U = ∂flux/∂μ_U``, m²/s.
+    balance : ndarray, shape (3, n_faces)
+        Their sums over the classes ``G_L = Σ_k m_kL``, ``G_U = Σ_k m_kU`` and ``G_W = Σ_k e_k > 0``.
     residual : ndarray, shape (N, n_cells)
         Net outflow ``Σ_faces ± length · flux``, m²/s (``∂φ/∂t = −residual / V``).
     gross : ndarray, shape (N,)
         ``Σ_faces length · (a φ_L + b φ_U)`` per class, m²/s: the exchange that the residual is measured against.
-    flux_mu, flux_drift : ndarray, shape (N, n_faces)
-        ``m = ∂flux/∂μ`` (m²/s) and ``e = ∂flux/∂W`` (dimensionless).
-    balance_lower, balance_upper : ndarray, shape (N, n_faces)
-        ``c_L = a − p̄`` and ``c_U = q̄ − b``, m/s: derivatives of the face balance.
-    balance_mu, balance_drift : ndarray, shape (n_faces,)
-        ``G_μ = Σ_k m_k`` and ``G_W = Σ_k e_k > 0``.
     """
 
     phi: np.ndarray
     drift: np.ndarray
-    coefficients: FittedCoefficients
-    flux: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    flux_drift: np.ndarray
+    mu_lower: np.ndarray
+    mu_upper: np.ndarray
+    balance: np.ndarray
     residual: np.ndarray
     gross: np.ndarray
-    flux_mu: np.ndarray
-    flux_drift: np.ndarray
-    balance_lower: np.ndarray
-    balance_upper: np.ndarray
-    balance_mu: np.ndarray
-    balance_drift: np.ndarray
+
+
+def scaling_fractions(
+    scaling: StressScaling, inverse_sizes: np.ndarray, mu: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """``f_k = f(s_k, 1/μ)`` and ``∂f_k/∂μ`` (m) for μ of shape (n,), each (n, N).
+
+    Exact for :class:`~popbal.closures.HarmonicScaling` and
+    :class:`~popbal.closures.PowerLawScaling`; any other stress scaling is called
+    on arrays and differentiated by a central difference in μ (relative step
+    :data:`SCALING_STEP`, relative error ~1e-10, which Newton's method tolerates).
+
+    Raises
+    ------
+    ValueError
+        If the scaling gives a value of f that is not finite and positive.
+    """
+    if isinstance(scaling, HarmonicScaling | PowerLawScaling):
+        exponent = 1.0 if isinstance(scaling, HarmonicScaling) else float(scaling.exponent)
+        ratio = inverse_sizes[None, :] / mu[:, None]
+        fraction = ratio if exponent == 1.0 else ratio**exponent
+        return fraction, -exponent * fraction / mu[:, None]
+    sizes = 1.0 / inverse_sizes[None, :]
+    fraction = np.broadcast_to(np.asarray(scaling(sizes, 1.0 / mu[:, None]), dtype=float), (mu.size, sizes.size))
+    if not np.all(np.isfinite(fraction) & (fraction > 0)):
+        raise ValueError(f"the stress scaling {scaling!r} gave values of f that are not finite and > 0")
+    step = SCALING_STEP * mu[:, None]
+    above = np.asarray(scaling(sizes, 1.0 / (mu[:, None] + step)), dtype=float)
+    below = np.asarray(scaling(sizes, 1.0 / (mu[:, None] - step)), dtype=float)
+    return np.ascontiguousarray(fraction), (above - below) / (2.0 * step)
 
 
 class MixtureExchange:
@@ -111,132 +143,79 @@ class MixtureExchange:
     Parameters
     ----------
     geometry : MixtureGeometry
+        Faces and cells, with the segregation closure's driver on the faces.
     sizes : ndarray, shape (N,)
         Class sizes s_k (any unit; only ratios matter).
-    c : float
-        Drag rate, 1/s.
-    tau : float
-        Correlation time, s.
-    diffusion : {"class", "common"}
-        Class diffusivities ``f_k τ p_k`` or one diffusivity ``τ p_k``.
+    params : MixtureParameters
+        Drag rate, correlation time, diffusion option, closure, stress scaling and segregation closure.
     """
 
-    def __init__(
-        self, geometry: MixtureGeometry, sizes: np.ndarray, c: float, tau: float, diffusion: Diffusion
-    ) -> None:
+    def __init__(self, geometry: MixtureGeometry, sizes: np.ndarray, params: MixtureParameters) -> None:
         self.geometry = geometry
         self.inverse_sizes = 1.0 / np.asarray(sizes, dtype=float)
-        self.c = float(c)
-        self.tau = float(tau)
-        self.diffusion = diffusion
-        self.total_lower, self.total_upper = geometry.volume_flux_weights(self.tau)
+        self.params = params
+        self.coefficient = float(params.segregation.coefficient(params.c))
+        self.total_lower, self.total_upper = geometry.volume_flux_weights(params.tau)
 
     @property
     def n_classes(self) -> int:
         """Number of size classes N."""
         return int(self.inverse_sizes.size)
 
-    def face_moment(self, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
-        """``μ = Σ_r φ_r / s_r`` interpolated to each face from (N, n_faces) face values."""
-        g = self.geometry
-        return g.lower_weight * (self.inverse_sizes @ lower) + g.upper_weight * (self.inverse_sizes @ upper)
-
-    def _drift_and_diffusivity(self, mu: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """``ū + û_k`` and ``D_k`` (each (N, n_faces)) and their derivatives with respect to μ."""
-        g = self.geometry
-        fraction = self.inverse_sizes[:, None] / mu[None, :]
-        dfraction = -fraction / mu[None, :]
-        velocity = g.bulk_velocity - (1.0 - fraction) * g.stress_divergence / self.c
-        dvelocity = dfraction * g.stress_divergence / self.c
-        bulk_diffusivity = self.tau * g.pressure
-        if self.diffusion == "class":
-            return velocity, fraction * bulk_diffusivity, dvelocity, dfraction * bulk_diffusivity
-        shape = velocity.shape
-        return velocity, np.broadcast_to(bulk_diffusivity, shape), dvelocity, np.zeros(shape)
-
-    def _solve_drift(
-        self,
-        base: np.ndarray,
-        diffusivity: np.ndarray,
-        lower: np.ndarray,
-        upper: np.ndarray,
-        total: np.ndarray,
-        guess: np.ndarray,
-    ) -> np.ndarray:
-        """Root W of ``Σ_k (a_k φ_kL − b_k φ_kU) = total`` on every face, by safeguarded Newton.
-
-        The left side increases with W; the bracket below holds a sign change
-        because ``a ≥ v``, ``b ≤ D/h`` for ``v ≥ 0`` and ``b ≥ −v``, ``a ≤ D/h`` for ``v ≤ 0``.
-        """
-        h = self.geometry.spacing
-        exchange_rate = diffusivity / h
-        low = -base.max(axis=0) - np.maximum(0.0, ((exchange_rate * lower).sum(axis=0) - total) / upper.sum(axis=0))
-        high = -base.min(axis=0) + np.maximum(0.0, ((exchange_rate * upper).sum(axis=0) + total) / lower.sum(axis=0))
-        drift = np.clip(guess, low, high)
-        todo = np.arange(drift.size)
-        for _ in range(MAX_DRIFT_ITERATIONS):
-            fit = fitted_coefficients(base[:, todo] + drift[todo], diffusivity[:, todo], h[todo])
-            lo, up = lower[:, todo], upper[:, todo]
-            excess = (fit.a * lo - fit.b * up).sum(axis=0) - total[todo]
-            slope = (fit.da_dv * lo - fit.db_dv * up).sum(axis=0)
-            scale = (fit.a * lo + fit.b * up).sum(axis=0) + np.abs(total[todo])
-            low[todo] = np.where(excess < 0, drift[todo], low[todo])
-            high[todo] = np.where(excess > 0, drift[todo], high[todo])
-            step = np.where(slope > 0, excess / np.where(slope > 0, slope, 1.0), np.inf)
-            proposal = drift[todo] - step
-            inside = (proposal > low[todo]) & (proposal < high[todo])
-            proposal = np.where(inside, proposal, 0.5 * (low[todo] + high[todo]))
-            width = high[todo] - low[todo]
-            done = (np.abs(excess) <= 4 * np.finfo(float).eps * scale) | (
-                width <= 4 * np.finfo(float).eps * np.abs(drift[todo])
-            )
-            drift[todo] = np.where(done, drift[todo], proposal)
-            todo = todo[~done]
-            if todo.size == 0:
-                return drift
-        raise FloatingPointError(f"the common drift did not converge on {todo.size} faces")
+    def _diffusivity(self, fraction: np.ndarray, dfraction: np.ndarray, pressure: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``D_k`` (m²/s) and ``∂D_k/∂μ`` of each (n, N) entry, from the kinetic pressure (n,)."""
+        bulk = self.params.tau * pressure[:, None]
+        if self.params.diffusion == "class":
+            return fraction * bulk, dfraction * bulk
+        return np.repeat(bulk, self.n_classes, axis=1), np.zeros(fraction.shape)
 
     def evaluate(self, phi: np.ndarray, drift_guess: np.ndarray | None = None) -> ExchangeState:
-        """Fluxes, residual and Jacobian factors of the state ``phi`` (N, n_cells)."""
+        """Fluxes, residual and Jacobian factors of the state ``phi`` (N, n_cells).
+
+        Raises
+        ------
+        FloatingPointError
+            If the common drift of some face does not converge.
+        """
         g = self.geometry
-        lower, upper = g.gather(phi)
-        mu = self.face_moment(lower, upper)
-        base, diffusivity, dbase, ddiffusivity = self._drift_and_diffusivity(mu)
-        total = self.total_lower * lower.sum(axis=0) - self.total_upper * upper.sum(axis=0)
+        phi = np.ascontiguousarray(phi, dtype=float)
+        mu = self.inverse_sizes @ phi
+        face_mu = g.lower_weight * mu[g.lower] + g.upper_weight * mu[g.upper]
+        fraction, dfraction = scaling_fractions(self.params.scaling, self.inverse_sizes, face_mu)
+        segregation = self.params.segregation
+        driver = self.coefficient * g.driver[:, None]
+        base = g.bulk_velocity[:, None] + np.asarray(segregation.size_factor(fraction)) * driver
+        dbase = -dfraction * driver  # the size factor 1 − f (conserves_volume)
+        diffusivity, ddiffusivity = self._diffusivity(fraction, dfraction, g.pressure)
+        ito = self.params.closure == "ito"
+        if ito:
+            cell_fraction, cell_dfraction = scaling_fractions(self.params.scaling, self.inverse_sizes, mu)
+            cell_d, cell_dd = (np.ascontiguousarray(x.T) for x in self._diffusivity(cell_fraction, cell_dfraction, g.cell_pressure))
+        else:
+            cell_d = cell_dd = np.zeros((0, 0))
+        total = self.total_lower * phi.sum(axis=0)[g.lower] - self.total_upper * phi.sum(axis=0)[g.upper]
         guess = np.zeros(g.n_faces) if drift_guess is None else drift_guess
-        drift = self._solve_drift(base, diffusivity, lower, upper, total, guess)
-        fit = fitted_coefficients(base + drift, diffusivity, g.spacing)
-        flux = fit.a * lower - fit.b * upper
-        flux_drift = fit.da_dv * lower - fit.db_dv * upper
-        flux_mu = flux_drift * dbase + fit.d_dD * (lower - upper) * ddiffusivity
-        return ExchangeState(
-            phi=phi,
-            drift=drift,
-            coefficients=fit,
-            flux=flux,
-            residual=(g.divergence @ flux.T).T,
-            gross=(fit.a * lower + fit.b * upper) @ g.length,
-            flux_mu=flux_mu,
-            flux_drift=flux_drift,
-            balance_lower=fit.a - self.total_lower,
-            balance_upper=self.total_upper - fit.b,
-            balance_mu=flux_mu.sum(axis=0),
-            balance_drift=flux_drift.sum(axis=0),
-        )
+        shape = (g.n_faces, self.n_classes)
+        drift = np.empty(g.n_faces)
+        a, b, flux_drift, mu_lower, mu_upper = (np.empty(shape) for _ in range(5))
+        balance = np.empty((3, g.n_faces))
+        residual = np.empty_like(phi)
+        gross = np.empty(self.n_classes)
+        failed = exchange_faces(
+            phi, g.lower, g.upper, g.length, g.spacing, g.lower_weight, g.upper_weight, total,
+            np.ascontiguousarray(base), np.ascontiguousarray(dbase), diffusivity, ddiffusivity,
+            ito, cell_d, cell_dd, guess, drift, a, b, flux_drift, mu_lower, mu_upper, balance, residual, gross,
+        )  # fmt: skip
+        if failed:
+            raise FloatingPointError(f"the common drift did not converge on {failed} faces")
+        return ExchangeState(phi, drift, a, b, flux_drift, mu_lower, mu_upper, balance, residual, gross)
 
     def jacobian_product(self, state: ExchangeState, x: np.ndarray) -> np.ndarray:
         """``(∂ residual / ∂ φ) x`` for x of shape (N, n_cells), m²/s per unit fraction."""
         g = self.geometry
-        lower, upper = g.gather(x)
-        fit = state.coefficients
-        dmu = self.face_moment(lower, upper)
-        ddrift = (
-            -(
-                (state.balance_lower * lower).sum(axis=0)
-                + (state.balance_upper * upper).sum(axis=0)
-                + state.balance_mu * dmu
-            )
-            / state.balance_drift
-        )
-        dflux = fit.a * lower - fit.b * upper + state.flux_mu * dmu + state.flux_drift * ddrift
-        return (g.divergence @ dflux.T).T
+        out = np.empty_like(x)
+        jacobian_product(
+            np.ascontiguousarray(x), g.lower, g.upper, g.length, self.inverse_sizes, self.total_lower,
+            self.total_upper, state.a, state.b, state.flux_drift, state.mu_lower, state.mu_upper, state.balance, out,
+        )  # fmt: skip
+        return out

@@ -1,7 +1,17 @@
-"""Compiled (numba) rate of change of a mixture, for explicit solvers (py-pde).
+r"""Compiled (numba) face loops of the mixture exchange: common drift, fluxes, Jacobian factors, rate.
 
-The same discretisation as :class:`popbal.mixture.exchange.MixtureExchange`
-(which is the numpy reference), evaluated face by face.
+Face-by-class arrays are stored face-major, shape (n_faces, N), so that the
+sums over classes that every face needs run over contiguous memory; volume
+fractions are class-major, shape (N, n_cells), as the per-class linear solves
+need them. The face coefficients come from
+:func:`popbal.operator.scharfetter_gummel.fitted_face`, the one definition of
+the exponentially fitted flux. For ``ito`` the fit is applied to ``D φ``: its
+coefficients are the ``fick`` ones of the face diffusivity ``D_f`` scaled by
+``D_L/D_f`` and ``D_U/D_f`` (the form of
+:func:`popbal.operator.scharfetter_gummel.face_coefficients`).
+
+:func:`exchange_faces` (the Newton path, with derivatives) and
+:func:`mixture_rate` (py-pde's explicit path) share :func:`face_drift`.
 """
 
 from __future__ import annotations
@@ -9,10 +19,227 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from popbal.mixture.exchange import MAX_DRIFT_ITERATIONS
 from popbal.operator.scharfetter_gummel import fitted_face
 
 _EPS = float(np.finfo(float).eps)
+#: Largest number of safeguarded Newton iterations for the common drift of a face.
+MAX_DRIFT_ITERATIONS = 200
+
+
+@numba.njit(cache=True)
+def face_drift(
+    phi_lower: np.ndarray,
+    phi_upper: np.ndarray,
+    base: np.ndarray,
+    diffusivity: np.ndarray,
+    scale_lower: np.ndarray,
+    scale_upper: np.ndarray,
+    spacing: float,
+    total: float,
+    guess: float,
+) -> float:  # pragma: no cover - compiled
+    """Root W of ``Σ_k (s_L a_k φ_kL − s_U b_k φ_kU) = total`` on one face, by safeguarded Newton.
+
+    ``a_k, b_k`` are the fitted coefficients of drift ``base_k + W`` (m/s) and
+    diffusivity ``diffusivity_k`` (m²/s); ``scale_lower/upper`` are 1 (fick) or
+    ``D_L/D_f, D_U/D_f`` (ito). The left side increases with W. The bracket
+    holds a sign change because, for ``v ≤ 0``, ``s_L a ≤ D_L/h`` and
+    ``s_U b ≥ −s_U v``, and symmetrically for ``v ≥ 0``. Returns NaN if the
+    iteration does not converge.
+    """
+    n = base.size
+    rate_lower = 0.0
+    rate_upper = 0.0
+    weight_lower = 0.0
+    weight_upper = 0.0
+    base_max = -np.inf
+    base_min = np.inf
+    for k in range(n):
+        rate_lower += scale_lower[k] * diffusivity[k] / spacing * phi_lower[k]
+        rate_upper += scale_upper[k] * diffusivity[k] / spacing * phi_upper[k]
+        weight_lower += scale_lower[k] * phi_lower[k]
+        weight_upper += scale_upper[k] * phi_upper[k]
+        base_max = max(base_max, base[k])
+        base_min = min(base_min, base[k])
+    low = -base_max - max(0.0, (rate_lower - total) / weight_upper)
+    high = -base_min + max(0.0, (rate_upper + total) / weight_lower)
+    drift = min(max(guess, low), high)
+    for _ in range(MAX_DRIFT_ITERATIONS):
+        excess = -total
+        slope = 0.0
+        scale = abs(total)
+        for k in range(n):
+            a, b, da, _ = fitted_face(base[k] + drift, diffusivity[k], spacing)
+            lower = scale_lower[k] * phi_lower[k]
+            upper = scale_upper[k] * phi_upper[k]
+            excess += a * lower - b * upper
+            slope += da * lower - (da - 1.0) * upper
+            scale += a * lower + b * upper
+        if excess < 0.0:
+            low = drift
+        elif excess > 0.0:
+            high = drift
+        if abs(excess) <= 4 * _EPS * scale or high - low <= 4 * _EPS * abs(drift):
+            return drift
+        proposal = drift - excess / slope if slope > 0.0 else 0.5 * (low + high)
+        if not (low < proposal < high):
+            proposal = 0.5 * (low + high)
+        drift = proposal
+    return np.nan
+
+
+@numba.njit(cache=True)
+def exchange_faces(
+    phi: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    length: np.ndarray,
+    spacing: np.ndarray,
+    lower_weight: np.ndarray,
+    upper_weight: np.ndarray,
+    total: np.ndarray,
+    base: np.ndarray,
+    dbase: np.ndarray,
+    diffusivity: np.ndarray,
+    ddiffusivity: np.ndarray,
+    ito: bool,
+    cell_diffusivity: np.ndarray,
+    cell_ddiffusivity: np.ndarray,
+    guess: np.ndarray,
+    drift: np.ndarray,
+    a_out: np.ndarray,
+    b_out: np.ndarray,
+    flux_drift: np.ndarray,
+    mu_lower: np.ndarray,
+    mu_upper: np.ndarray,
+    balance: np.ndarray,
+    residual: np.ndarray,
+    gross: np.ndarray,
+) -> int:  # pragma: no cover - compiled
+    """Fluxes and Jacobian factors of the state ``phi`` (N, n_cells) on every face.
+
+    Inputs per face and class (n_faces, N): ``base = ū + û_k`` (m/s) and
+    ``dbase = ∂base/∂μ_f``, the face diffusivity ``D_k`` (m²/s) and ``∂D_k/∂μ_f``;
+    for ``ito`` also the cell diffusivities (N, n_cells) and their derivatives
+    with respect to the cell's μ. Writes the common drift W (n_faces,), the
+    coefficients ``a, b`` (m/s), ``e = ∂flux/∂W``, the derivatives of the flux
+    with respect to μ of the lower and upper cell (face interpolation included),
+    their sums over the classes ``G_L, G_U, G_W`` (``balance``, (3, n_faces)),
+    the residual (N, n_cells, m²/s, zeroed here) and the gross exchange (N,).
+    Returns the number of faces whose drift did not converge.
+    """
+    n_faces = lower.size
+    n = phi.shape[0]
+    phi_lower = np.empty(n)
+    phi_upper = np.empty(n)
+    scale_lower = np.ones(n)
+    scale_upper = np.ones(n)
+    residual[:] = 0.0
+    gross[:] = 0.0
+    failed = 0
+    for f in range(n_faces):
+        lo = lower[f]
+        up = upper[f]
+        h = spacing[f]
+        for k in range(n):
+            phi_lower[k] = phi[k, lo]
+            phi_upper[k] = phi[k, up]
+            if ito and diffusivity[f, k] > 0.0:
+                scale_lower[k] = cell_diffusivity[k, lo] / diffusivity[f, k]
+                scale_upper[k] = cell_diffusivity[k, up] / diffusivity[f, k]
+            else:
+                scale_lower[k] = 1.0
+                scale_upper[k] = 1.0
+        w = face_drift(phi_lower, phi_upper, base[f], diffusivity[f], scale_lower, scale_upper, h, total[f], guess[f])
+        if np.isnan(w):
+            failed += 1
+            w = guess[f]
+        drift[f] = w
+        balance[0, f] = 0.0
+        balance[1, f] = 0.0
+        balance[2, f] = 0.0
+        for k in range(n):
+            d = diffusivity[f, k]
+            a, b, da, d_dD = fitted_face(base[f, k] + w, d, h)
+            sl = scale_lower[k]
+            su = scale_upper[k]
+            pl = phi_lower[k]
+            pu = phi_upper[k]
+            e = sl * da * pl - su * (da - 1.0) * pu
+            if ito and d > 0.0:
+                m_face = e * dbase[f, k] + (sl * (d_dD - a / d) * pl - su * (d_dD - b / d) * pu) * ddiffusivity[f, k]
+                m_lower = cell_ddiffusivity[k, lo] * a * pl / d
+                m_upper = -cell_ddiffusivity[k, up] * b * pu / d
+            else:
+                m_face = e * dbase[f, k] + d_dD * (pl - pu) * ddiffusivity[f, k]
+                m_lower = 0.0
+                m_upper = 0.0
+            a *= sl
+            b *= su
+            a_out[f, k] = a
+            b_out[f, k] = b
+            flux_drift[f, k] = e
+            mu_lower[f, k] = m_lower + lower_weight[f] * m_face
+            mu_upper[f, k] = m_upper + upper_weight[f] * m_face
+            balance[0, f] += mu_lower[f, k]
+            balance[1, f] += mu_upper[f, k]
+            balance[2, f] += e
+            flow = length[f] * (a * pl - b * pu)
+            residual[k, lo] += flow
+            residual[k, up] -= flow
+            gross[k] += length[f] * (a * pl + b * pu)
+    return failed
+
+
+@numba.njit(cache=True)
+def jacobian_product(
+    x: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    length: np.ndarray,
+    inverse_sizes: np.ndarray,
+    total_lower: np.ndarray,
+    total_upper: np.ndarray,
+    a: np.ndarray,
+    b: np.ndarray,
+    flux_drift: np.ndarray,
+    mu_lower: np.ndarray,
+    mu_upper: np.ndarray,
+    balance: np.ndarray,
+    out: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    r"""``out = (∂ residual/∂φ) x`` for x and out of shape (N, n_cells).
+
+    On each face, with ``δμ_L = Σ_r x_{rL}/s_r`` (and U),
+    ``δW = −(Σ_r [(a_r − p̄) x_{rL} + (q̄ − b_r) x_{rU}] + G_L δμ_L + G_U δμ_U) / G_W``
+    (the implicit function theorem on the face balance, ``G = Σ_k`` of the factors)
+    and ``δflux_k = a_k x_{kL} − b_k x_{kU} + m_{kL} δμ_L + m_{kU} δμ_U + e_k δW``.
+    """
+    n = x.shape[0]
+    out[:] = 0.0
+    for f in range(lower.size):
+        lo = lower[f]
+        up = upper[f]
+        dmu_lower = 0.0
+        dmu_upper = 0.0
+        excess = 0.0
+        for k in range(n):
+            xl = x[k, lo]
+            xu = x[k, up]
+            dmu_lower += inverse_sizes[k] * xl
+            dmu_upper += inverse_sizes[k] * xu
+            excess += (a[f, k] - total_lower[f]) * xl + (total_upper[f] - b[f, k]) * xu
+        ddrift = -(excess + balance[0, f] * dmu_lower + balance[1, f] * dmu_upper) / balance[2, f]
+        for k in range(n):
+            dflux = (
+                a[f, k] * x[k, lo]
+                - b[f, k] * x[k, up]
+                + mu_lower[f, k] * dmu_lower
+                + mu_upper[f, k] * dmu_upper
+                + flux_drift[f, k] * ddrift
+            )
+            out[k, lo] += length[f] * dflux
+            out[k, up] -= length[f] * dflux
 
 
 @numba.njit(cache=True)
@@ -23,81 +250,74 @@ def mixture_rate(
     length: np.ndarray,
     spacing: np.ndarray,
     velocity: np.ndarray,
-    divergence: np.ndarray,
+    driver: np.ndarray,
     pressure: np.ndarray,
+    cell_pressure: np.ndarray,
     lower_weight: np.ndarray,
     upper_weight: np.ndarray,
     total_lower: np.ndarray,
     total_upper: np.ndarray,
     area: np.ndarray,
     inverse_sizes: np.ndarray,
-    c: float,
+    coefficient: float,
+    exponent: float,
     tau: float,
     class_diffusion: bool,
+    ito: bool,
     out: np.ndarray,
 ) -> None:  # pragma: no cover - compiled
     """Write ``∂φ/∂t`` (1/s) of the flat fractions ``phi`` (N, nx·nz) into ``out`` (same shape).
 
-    Face arrays are indexed by open face; ``lower``/``upper`` are flat grid
-    indices, ``area`` the flat cell areas (m²). Raises if the common drift of a
-    face does not converge.
+    The scaling is the power law ``f = (s̄_H/s)^α`` (α = ``exponent``, 1 for the
+    paper's) and the segregation velocity ``β (1 − f) G`` (β = ``coefficient``,
+    G = ``driver``). Face arrays are indexed by open face, ``lower``/``upper``
+    are flat grid indices, ``area`` the flat cell areas (m²) and
+    ``cell_pressure`` the flat kinetic pressure (m²/s²). Raises if the common
+    drift of a face does not converge.
     """
-    n_classes = phi.shape[0]
-    base = np.empty(n_classes)
-    diff = np.empty(n_classes)
+    n = phi.shape[0]
+    base = np.empty(n)
+    diff = np.empty(n)
+    phi_lower = np.empty(n)
+    phi_upper = np.empty(n)
+    scale_lower = np.ones(n)
+    scale_upper = np.ones(n)
     out[:] = 0.0
     for f in range(lower.size):
         lo = lower[f]
         up = upper[f]
         h = spacing[f]
-        mu = 0.0
+        mu_lo = 0.0
+        mu_up = 0.0
         s_lower = 0.0
         s_upper = 0.0
-        for k in range(n_classes):
-            mu += inverse_sizes[k] * (lower_weight[f] * phi[k, lo] + upper_weight[f] * phi[k, up])
-            s_lower += phi[k, lo]
-            s_upper += phi[k, up]
+        for k in range(n):
+            phi_lower[k] = phi[k, lo]
+            phi_upper[k] = phi[k, up]
+            mu_lo += inverse_sizes[k] * phi_lower[k]
+            mu_up += inverse_sizes[k] * phi_upper[k]
+            s_lower += phi_lower[k]
+            s_upper += phi_upper[k]
+        mu = lower_weight[f] * mu_lo + upper_weight[f] * mu_up
         total = total_lower[f] * s_lower - total_upper[f] * s_upper
-        rate_lower = 0.0
-        rate_upper = 0.0
-        base_max = -np.inf
-        base_min = np.inf
-        for k in range(n_classes):
-            fraction = inverse_sizes[k] / mu
-            base[k] = velocity[f] - (1.0 - fraction) * divergence[f] / c
-            diff[k] = tau * pressure[f] * (fraction if class_diffusion else 1.0)
-            rate_lower += diff[k] / h * phi[k, lo]
-            rate_upper += diff[k] / h * phi[k, up]
-            base_max = max(base_max, base[k])
-            base_min = min(base_min, base[k])
-        low = -base_max - max(0.0, (rate_lower - total) / s_upper)
-        high = -base_min + max(0.0, (rate_upper + total) / s_lower)
-        drift = min(max(0.0, low), high)
-        converged = False
-        for _ in range(MAX_DRIFT_ITERATIONS):
-            excess = -total
-            slope = 0.0
-            scale = abs(total)
-            for k in range(n_classes):
-                a, b, da, _ = fitted_face(base[k] + drift, diff[k], h)
-                excess += a * phi[k, lo] - b * phi[k, up]
-                slope += da * phi[k, lo] - (da - 1.0) * phi[k, up]
-                scale += a * phi[k, lo] + b * phi[k, up]
-            if excess < 0.0:
-                low = drift
-            elif excess > 0.0:
-                high = drift
-            if abs(excess) <= 4 * _EPS * scale or high - low <= 4 * _EPS * abs(drift):
-                converged = True
-                break
-            proposal = drift - excess / slope if slope > 0.0 else 0.5 * (low + high)
-            if not (low < proposal < high):
-                proposal = 0.5 * (low + high)
-            drift = proposal
-        if not converged:
+        for k in range(n):
+            fraction = (inverse_sizes[k] / mu) ** exponent
+            base[k] = velocity[f] + coefficient * (1.0 - fraction) * driver[f]
+            own = fraction if class_diffusion else 1.0
+            diff[k] = tau * pressure[f] * own
+            if ito and diff[k] > 0.0:
+                own_lower = (inverse_sizes[k] / mu_lo) ** exponent if class_diffusion else 1.0
+                own_upper = (inverse_sizes[k] / mu_up) ** exponent if class_diffusion else 1.0
+                scale_lower[k] = tau * cell_pressure[lo] * own_lower / diff[k]
+                scale_upper[k] = tau * cell_pressure[up] * own_upper / diff[k]
+            else:
+                scale_lower[k] = 1.0
+                scale_upper[k] = 1.0
+        drift = face_drift(phi_lower, phi_upper, base, diff, scale_lower, scale_upper, h, total, 0.0)
+        if np.isnan(drift):
             raise FloatingPointError("the common drift of a face did not converge")
-        for k in range(n_classes):
+        for k in range(n):
             a, b, _, _ = fitted_face(base[k] + drift, diff[k], h)
-            flow = length[f] * (a * phi[k, lo] - b * phi[k, up])
+            flow = length[f] * (scale_lower[k] * a * phi_lower[k] - scale_upper[k] * b * phi_upper[k])
             out[k, lo] -= flow / area[lo]
             out[k, up] += flow / area[up]

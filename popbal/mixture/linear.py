@@ -13,10 +13,14 @@ bordered by one multiplier λ_k per class (a uniform source that vanishes in
 exact arithmetic and spreads the round-off of that sum evenly over the cells).
 
 ``J`` couples the classes only through two scalars per face (the harmonic mean
-and the common drift), so it is applied matrix-free in O(N · faces). The
-preconditioner is block-diagonal over classes: each class's own exponentially
-fitted M-matrix (bordered the same way), factorised by sparse LU, so the cost
-grows linearly with N instead of the N³ of an LU of the coupled matrix.
+and the common drift), so it is applied matrix-free in O(N · faces)
+(:func:`popbal.mixture.kernels.jacobian_product`). The preconditioner is
+block-diagonal over classes: the own-class exponentially fitted M-matrix
+(bordered the same way), factorised by sparse LU. Classes of nearly the same
+size have nearly the same operator, so the classes within
+:data:`popbal.mixture.newton.PRECONDITIONER_WIDTH` in ln s share one factorisation
+of their mean operator, applied to all of them in one multi-column solve: the
+number of factorisations is bounded by the width of the distribution, not by N.
 
 The Krylov iteration starts from the preconditioned right-hand side. The
 inventory rows are identical in the operator and in the preconditioner, so every
@@ -26,14 +30,12 @@ whatever the GMRES tolerance.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.linalg import LinearOperator, gmres
 
 from popbal.mixture.exchange import ExchangeState, MixtureExchange
 from popbal.mixture.geometry import MixtureGeometry
+from popbal.mixture.krylov import KrylovReport, KrylovWorkspace, gmres
 from popbal.solvers.sparse_lu import OrderedLU
 
 #: GMRES restart length: Newton steps need about 5–25 iterations, and each stored Krylov vector
@@ -56,11 +58,14 @@ class ClassMatrices:
         self._rows = np.concatenate((lo, lo, up, up, cells))
         self._cols = np.concatenate((lo, up, lo, up, cells))
 
-    def matrix(self, state: ExchangeState, k: int, inverse_step: float) -> sp.csc_matrix:
-        """``V/Δt + A_k`` as CSC, m²/s; ``inverse_step = 1/Δt`` (1/s, zero for a steady state)."""
+    def matrix(self, state: ExchangeState, classes: np.ndarray | slice, inverse_step: float) -> sp.csc_matrix:
+        """``V/Δt + A`` as CSC (m²/s), with ``A`` the mean own-class operator of ``classes`` (indices or a slice).
+
+        ``inverse_step = 1/Δt`` (1/s, zero for a steady state).
+        """
         g = self.geometry
-        a = g.length * state.coefficients.a[k]
-        b = g.length * state.coefficients.b[k]
+        a = g.length * state.a[:, classes].mean(axis=1)
+        b = g.length * state.b[:, classes].mean(axis=1)
         values = np.concatenate((a, -b, -a, b, inverse_step * g.volume))
         n = g.n_cells
         return sp.csc_matrix((values, (self._rows, self._cols)), shape=(n, n))
@@ -97,29 +102,22 @@ class BorderedClassSolver:
         )
         self._coupling_inverse = np.linalg.inv(coupling)
 
-    def solve(self, rhs: np.ndarray, inventory: float) -> tuple[np.ndarray, float]:
-        """``(x, λ)`` for the cell right-hand side ``rhs`` (n,) and the inventory right-hand side."""
+    def solve(self, rhs: np.ndarray, inventory: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(x, λ)`` for cell right-hand sides ``rhs`` (n, m) and inventory right-hand sides (m,)."""
         base = self._lu.solve(rhs[self.keep])
         multiplier, value = self._coupling_inverse @ np.array(
-            [rhs[self.pin] - float(self._pin_row @ base), inventory - float(self.volume_rest @ base)]
+            [rhs[self.pin] - self._pin_row @ base, inventory - self.volume_rest @ base]
         )
         out = np.empty_like(rhs)
-        out[self.keep] = base + self._from_volume * multiplier - self._from_pin * value
+        out[self.keep] = base + self._from_volume[:, None] * multiplier - self._from_pin[:, None] * value
         out[self.pin] = value
-        return out, float(multiplier)
-
-
-@dataclass
-class KrylovReport:
-    """Iterations of one GMRES solve and whether it reached its tolerance."""
-
-    iterations: int
-    converged: bool
+        return out, multiplier
 
 
 class ClassPreconditioner:
     """Block-diagonal (per class) inverse of the bordered own-class operators of one state.
 
+    The classes of each group share the factorised mean operator of the group.
     It may be reused for later states and other Δt: it only has to be close to
     the Newton operator.
 
@@ -127,36 +125,55 @@ class ClassPreconditioner:
     ----------
     matrices : ClassMatrices
     state : ExchangeState
-        State whose own-class operators are factorised (each set apart at the cell where it is most abundant).
+        State whose own-class operators are factorised (each set apart at the cell where its group is most
+        abundant).
     inverse_step : float
         ``1/Δt``, 1/s.
     factorisers : list of OrderedLU
-        One per class, reused between factorisations.
+        One per group, reused between factorisations.
+    groups : list of slice or ndarray
+        The classes of each group (:func:`popbal.mixture.newton.size_groups`).
     """
 
     def __init__(
-        self, matrices: ClassMatrices, state: ExchangeState, inverse_step: float, factorisers: list[OrderedLU]
+        self,
+        matrices: ClassMatrices,
+        state: ExchangeState,
+        inverse_step: float,
+        factorisers: list[OrderedLU],
+        groups: list[np.ndarray | slice],
     ) -> None:
         volume = matrices.geometry.volume
         self.inverse_step = float(inverse_step)
+        self.groups = groups
         self._solvers = [
-            BorderedClassSolver(matrices.matrix(state, k, self.inverse_step), volume, int(pin), factorisers[k])
-            for k, pin in enumerate(np.argmax(state.phi, axis=1))
+            BorderedClassSolver(
+                matrices.matrix(state, group, self.inverse_step),
+                volume,
+                int(np.argmax(state.phi[group].sum(axis=0))),
+                factoriser,
+            )
+            for group, factoriser in zip(groups, factorisers)
         ]
 
     def apply(self, cells: np.ndarray, inventories: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``P⁻¹ (cells, inventories)`` for cells (N, n_cells) and inventories (N,)."""
-        solved = [solver.solve(row, z) for solver, row, z in zip(self._solvers, cells, inventories)]
-        return np.array([x for x, _ in solved]), np.array([m for _, m in solved])
+        out = np.empty_like(cells)
+        multipliers = np.empty_like(inventories)
+        for group, solver in zip(self.groups, self._solvers):
+            x, m = solver.solve(cells[group].T, inventories[group])
+            out[group] = x.T
+            multipliers[group] = m
+        return out, multipliers
 
 
 class NewtonSystem:
     r"""Bordered Newton operator of one state, solved by preconditioned GMRES.
 
     .. math::
-        egin{pmatrix} V/\Delta t + J & -V \ V^{\mathsf T} & 0 \end{pmatrix}
-        egin{pmatrix} \delta \ \delta\lambda \end{pmatrix}
-        = -egin{pmatrix} r - \lambda V \ I(\phi) - I^{	ext{target}} \end{pmatrix}
+        \begin{pmatrix} V/\Delta t + J & -V \ V^{\mathsf T} & 0 \end{pmatrix}
+        \begin{pmatrix} \delta \ \delta\lambda \end{pmatrix}
+        = -\begin{pmatrix} r - \lambda V \ I(\phi) - I^{\text{target}} \end{pmatrix}
 
     with one multiplier λ_k (1/s) per class: a uniform source, zero in exact
     arithmetic, that lets the inventories be imposed exactly while the class
@@ -171,12 +188,20 @@ class NewtonSystem:
         ``1/Δt``, 1/s (0 for Newton on the steady equations).
     preconditioner : ClassPreconditioner
         Factorised at this or an earlier state, possibly with another Δt.
+    workspace : KrylovWorkspace
+        Krylov basis shared by the solves of a run.
     """
 
     def __init__(
-        self, exchange: MixtureExchange, state: ExchangeState, inverse_step: float, preconditioner: ClassPreconditioner
+        self,
+        exchange: MixtureExchange,
+        state: ExchangeState,
+        inverse_step: float,
+        preconditioner: ClassPreconditioner,
+        workspace: KrylovWorkspace,
     ) -> None:
         self.exchange = exchange
+        self.workspace = workspace
         self.state = state
         self.preconditioner = preconditioner
         self.inverse_step = float(inverse_step)
@@ -185,7 +210,9 @@ class NewtonSystem:
 
     def apply(self, cells: np.ndarray, multipliers: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The bordered operator on ``(δ, δλ)``: cell rows (N, n_cells) and inventory rows (N,)."""
-        out = self.exchange.jacobian_product(self.state, cells) + self.inverse_step * self.volume * cells
+        out = self.exchange.jacobian_product(self.state, cells)
+        if self.inverse_step:
+            out += self.inverse_step * self.volume * cells
         out -= multipliers[:, None] * self.volume
         return out, cells @ self.volume
 
@@ -202,27 +229,17 @@ class NewtonSystem:
         the inventory rows are the same in operator and preconditioner, so every
         Krylov residual vanishes on them and the inventories are met to round-off.
         """
-        size = cells.size + inventories.size
         precondition = self.preconditioner.apply
+        n = cells.size
 
         def preconditioned(y: np.ndarray) -> np.ndarray:
-            return np.concatenate([part.ravel() for part in self.apply(*precondition(*self._split(y)))])
+            out = np.empty_like(y)
+            cell_rows, inventory_rows = self.apply(*precondition(*self._split(y)))
+            out[:n] = cell_rows.ravel()
+            out[n:] = inventory_rows
+            return out
 
-        operator = LinearOperator((size, size), matvec=preconditioned, dtype=float)
         flat = np.concatenate((cells.ravel(), inventories))
-        history: list[float] = []
-        y, info = gmres(
-            operator,
-            flat,
-            x0=flat.copy(),
-            rtol=rtol,
-            atol=0.0,
-            restart=min(max_iterations, KRYLOV_RESTART),
-            maxiter=-(-max_iterations // KRYLOV_RESTART),
-            callback=history.append,
-            callback_type="pr_norm",
-        )
-        if info < 0:
-            raise FloatingPointError(f"GMRES broke down (info = {info})")
+        y, report = gmres(preconditioned, flat, flat, rtol, max_iterations, self.workspace)
         delta, multipliers = precondition(*self._split(y))
-        return delta, multipliers, KrylovReport(len(history), converged=info == 0)
+        return delta, multipliers, report

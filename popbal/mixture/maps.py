@@ -1,4 +1,4 @@
-"""Figures of a mixture: maps of the mean grain sizes and of every class's volume fraction."""
+"""Figures of a mixture: maps of the mean grain sizes, of d10/d50/d90 and of every class's volume fraction."""
 
 from __future__ import annotations
 
@@ -11,6 +11,9 @@ import numpy as np
 from popbal.fields.grid import RectilinearGrid
 from popbal.mixture.results import MixtureComposition
 from popbal.plotting import new_figure, save_figure
+
+#: Passing fractions of the local size maps: d10, d50, d90.
+QUANTILES = (0.1, 0.5, 0.9)
 
 
 def plot_maps(
@@ -66,6 +69,17 @@ def plot_mean_sizes(path: str | os.PathLike, composition: MixtureComposition, ti
         [composition.mean_size, composition.harmonic_mean_size],
         [f"{title}: mean size Σ φ_k s_k", f"{title}: harmonic mean size 1/Σ(φ_k/s_k)"],
         [r"$\bar s$", r"$\bar s_H$"],
+    )
+
+
+def plot_size_quantiles(path: str | os.PathLike, composition: MixtureComposition, title: str) -> Path:
+    """Three panels: the local d10, d50 and d90 (sizes that 10, 50 and 90 % of the local volume pass)."""
+    return plot_maps(
+        path,
+        composition.field.grid,
+        [composition.size_quantile(p) for p in QUANTILES],
+        [f"{title}: d{round(100 * p)} (local size that {100 * p:.0f} % of the volume passes)" for p in QUANTILES],
+        [f"$d_{{{round(100 * p)}}}$" for p in QUANTILES],
     )
 
 

@@ -26,13 +26,19 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from popbal.mixture.exchange import ExchangeState, MixtureExchange
-from popbal.mixture.linear import ClassMatrices, ClassPreconditioner, NewtonSystem
+from popbal.mixture.krylov import KrylovWorkspace
+from popbal.mixture.linear import KRYLOV_RESTART, ClassMatrices, ClassPreconditioner, NewtonSystem
 from popbal.solvers.sparse_lu import OrderedLU
 
 #: Smallest fraction of a Newton step that is taken instead of shrinking the pseudo-time step.
 MIN_STEP_FRACTION = 0.2
-#: Bounds of the growth factor of the pseudo-time step between iterations.
-STEP_GROWTH = (0.2, 10.0)
+#: Bounds of the growth factor of the pseudo-time step after a full step.
+STEP_GROWTH = (1.0, 10.0)
+#: Exponent p of the switched-evolution-relaxation growth ``(r_old/r_new)^p``.
+STEP_GROWTH_EXPONENT = 2.0
+#: Bounds of the GMRES tolerance, and its ratio to the relative residual.
+FORCING = (1e-11, 1e-1)
+FORCING_FACTOR = 10.0
 #: Pseudo-time steps above this (s) are treated as infinite: pure Newton steps.
 INFINITE_STEP = 1e12
 #: Newton steps at Δt = ∞ after the tolerance is met, to bring the residual to round-off.
@@ -41,6 +47,8 @@ POLISH_STEPS = 2
 POLISH_RTOL = 1e-12
 #: Largest number of GMRES iterations per Newton step.
 MAX_KRYLOV_ITERATIONS = 400
+#: Classes whose sizes span at most this in ln s share one factorised own-class operator in the preconditioner.
+PRECONDITIONER_WIDTH = 0.225
 #: A reused preconditioner is refactorised once GMRES needs more iterations than this.
 REFACTOR_ITERATIONS = 30
 
@@ -77,6 +85,31 @@ class NewtonReport:
     history: list[dict[str, float]] = field(default_factory=list)
 
 
+def size_groups(sizes: np.ndarray, width: float) -> list[np.ndarray | slice]:
+    """The classes in runs of adjacent sizes, each spanning at most ``width`` in ln s.
+
+    Each run is a slice where its classes are stored contiguously (sorted sizes,
+    as continuous distributions give), else an index array.
+
+    Examples
+    --------
+    >>> size_groups(np.array([1.0, 1.1, 1.2, 4.0]), 0.5)
+    [slice(0, 3, None), slice(3, 4, None)]
+    >>> size_groups(np.array([1.0, 4.0, 1.1, 1.2]), 0.5)
+    [array([0, 2, 3]), slice(1, 2, None)]
+    """
+    order = np.argsort(sizes)
+    log_sizes = np.log(sizes[order])
+    groups, start = [], 0
+    for i in range(1, sizes.size + 1):
+        if i == sizes.size or log_sizes[i] - log_sizes[start] > width:
+            run = order[start:i]
+            contiguous = bool(np.all(np.diff(run) == 1))
+            groups.append(slice(int(run[0]), int(run[-1]) + 1) if contiguous else run)
+            start = i
+    return groups
+
+
 class MixtureNewton:
     """Newton steps on one exchange, with the class factorisers reused between steps.
 
@@ -98,8 +131,10 @@ class MixtureNewton:
         self.exchange = exchange
         self.inventories = np.asarray(inventories, dtype=float)
         self._matrices = ClassMatrices(exchange.geometry)
-        self._factorisers = [OrderedLU() for _ in range(exchange.n_classes)]
+        self.groups = size_groups(1.0 / exchange.inverse_sizes, PRECONDITIONER_WIDTH)
+        self._factorisers = [OrderedLU() for _ in self.groups]
         self._preconditioner: ClassPreconditioner | None = None
+        self.workspace = KrylovWorkspace(KRYLOV_RESTART)
         self._last_iterations = 0
         self.factorisations = 0
 
@@ -108,7 +143,9 @@ class MixtureNewton:
         return phi @ self.exchange.geometry.volume - self.inventories
 
     def _refactorise(self, state: ExchangeState, inverse_step: float) -> ClassPreconditioner:
-        self._preconditioner = ClassPreconditioner(self._matrices, state, inverse_step, self._factorisers)
+        self._preconditioner = ClassPreconditioner(
+            self._matrices, state, inverse_step, self._factorisers, self.groups
+        )
         self.factorisations += 1
         return self._preconditioner
 
@@ -128,11 +165,13 @@ class MixtureNewton:
         """
         excess = -self.inventory_excess(state.phi)
         reused = self._reusable()
-        system = NewtonSystem(self.exchange, state, inverse_step, reused or self._refactorise(state, inverse_step))
+        system = NewtonSystem(
+            self.exchange, state, inverse_step, reused or self._refactorise(state, inverse_step), self.workspace
+        )
         delta, multipliers, report = system.solve(-equations, excess, rtol, MAX_KRYLOV_ITERATIONS)
         total = report.iterations
         if reused is not None and not report.converged:
-            system = NewtonSystem(self.exchange, state, inverse_step, self._refactorise(state, inverse_step))
+            system = NewtonSystem(self.exchange, state, inverse_step, self._refactorise(state, inverse_step), self.workspace)
             delta, multipliers, report = system.solve(-equations, excess, rtol, MAX_KRYLOV_ITERATIONS)
             total += report.iterations
         self._last_iterations = report.iterations
@@ -177,7 +216,13 @@ def step_fraction(phi: np.ndarray, delta: np.ndarray) -> float:
 
 def forcing_term(residual: float) -> float:
     """GMRES tolerance of a Newton step: loose far from the solution, tight near it."""
-    return float(min(1e-2, max(1e-11, residual)))
+    return float(min(FORCING[1], max(FORCING[0], FORCING_FACTOR * residual)))
+
+
+def step_growth(residual: float, new_residual: float) -> float:
+    """Factor by which a full step grows the pseudo-time step: ``(r_old/r_new)^p``, clipped to :data:`STEP_GROWTH`."""
+    ratio = residual / new_residual if new_residual > 0 else np.inf
+    return float(np.clip(ratio**STEP_GROWTH_EXPONENT, *STEP_GROWTH))
 
 
 def _polish(newton: MixtureNewton, iterate: Iterate, residual: float, report: NewtonReport) -> tuple[Iterate, float]:
@@ -261,8 +306,7 @@ def steady_newton(
             new_residual = new.relative_residual(volume)
             report.iterations += 1
             report.history.append({"dt": step, "residual": new_residual, "krylov": krylov, "fraction": fraction})
-            growth = np.clip(residual / new_residual if new_residual > 0 else STEP_GROWTH[1], *STEP_GROWTH)
-            step *= float(growth) if fraction == 1.0 else 1.0
+            step *= step_growth(residual, new_residual) if fraction == 1.0 else 1.0
             iterate, residual = new, new_residual
             bar.update(1)
             bar.set_postfix(residual=f"{residual:.1e}", dt=f"{step:.1e}s")

@@ -12,7 +12,7 @@ import numpy as np
 
 from popbal.io.atomic import write_text_atomic
 from popbal.io.vtk import write_grid_vtu
-from popbal.mixture.maps import plot_class_fractions, plot_mean_sizes
+from popbal.mixture.maps import QUANTILES, plot_class_fractions, plot_mean_sizes, plot_size_quantiles
 from popbal.mixture.results import MixtureComposition
 
 
@@ -33,6 +33,7 @@ def composition_summary(composition: MixtureComposition) -> dict[str, Any]:
     """Per-class inventories and where the mean size is largest and smallest."""
     grid = composition.field.grid
     mean = composition.mean_size
+    d50 = composition.size_quantile(0.5)
     largest = np.unravel_index(np.nanargmax(mean), mean.shape)
     smallest = np.unravel_index(np.nanargmin(mean), mean.shape)
     return {
@@ -43,6 +44,7 @@ def composition_summary(composition: MixtureComposition) -> dict[str, Any]:
             )
         ],
         "mean_size_range": [float(np.nanmin(mean)), float(np.nanmax(mean))],
+        "d50_range": [float(np.nanmin(d50)), float(np.nanmax(d50))],
         "largest_mean_size_at": [float(grid.x[largest[0]]), float(grid.z[largest[1]])],
         "smallest_mean_size_at": [float(grid.x[smallest[0]]), float(grid.z[smallest[1]])],
         **composition.diagnostics(),
@@ -58,10 +60,10 @@ def write_mixture_outputs(
     title: str,
     stem: str = "mixture",
 ) -> dict[str, Any]:
-    """Write ``<stem>.vtu``, ``<stem>_mean_size.png``, ``<stem>_classes.png`` and ``summary.json``.
+    """Write ``<stem>.vtu``, ``<stem>_mean_size.png``, ``<stem>_d10_d50_d90.png``, ``<stem>_classes.png``, ``summary.json``.
 
     The VTU holds the cell data ``phi_<k>`` (one per class), ``mean_size``,
-    ``harmonic_mean_size`` (zero outside the bed) and ``mask``.
+    ``harmonic_mean_size``, ``d10``, ``d50``, ``d90`` (zero outside the bed) and ``mask``.
 
     Parameters
     ----------
@@ -88,15 +90,23 @@ def write_mixture_outputs(
     cells = {f"phi_{k}": composition.select(k) for k in range(len(composition.sizes))}
     cells["mean_size"] = np.nan_to_num(composition.mean_size)
     cells["harmonic_mean_size"] = np.nan_to_num(composition.harmonic_mean_size)
+    for p in QUANTILES:
+        cells[f"d{round(100 * p)}"] = np.nan_to_num(composition.size_quantile(p))
     cells["mask"] = grid.mask.astype(float)
     vtu = write_grid_vtu(out / f"{stem}.vtu", grid, cells, metadata=metadata)
     sizes_figure = plot_mean_sizes(out / f"{stem}_mean_size.png", composition, title)
     classes_figure = plot_class_fractions(out / f"{stem}_classes.png", composition, title)
+    quantiles_figure = plot_size_quantiles(out / f"{stem}_d10_d50_d90.png", composition, title)
     summary = _json_ready(
         {
             **composition_summary(composition),
             "solver": solver,
-            "files": {"vtk": vtu.name, "mean_size_figure": sizes_figure.name, "classes_figure": classes_figure.name},
+            "files": {
+                "vtk": vtu.name,
+                "mean_size_figure": sizes_figure.name,
+                "quantiles_figure": quantiles_figure.name,
+                "classes_figure": classes_figure.name,
+            },
             **metadata,
         }
     )

@@ -7,7 +7,15 @@ from collections.abc import Callable, Sequence
 import numpy as np
 import pde
 
-from popbal.closures import DEFAULT_CORRELATION_TIME, DEFAULT_DRAG_RATE
+from popbal.closures import (
+    DEFAULT_CORRELATION_TIME,
+    DEFAULT_DRAG_RATE,
+    DEFAULT_SEGREGATION,
+    Closure,
+    HarmonicScaling,
+    PowerLawScaling,
+    SegregationClosure,
+)
 from popbal.fields.kinematic import KinematicField
 from popbal.mixture.arguments import initial_composition, mixture_parameters
 from popbal.mixture.exchange import Diffusion, MixtureExchange
@@ -37,8 +45,10 @@ class MixturePDE(pde.PDEBase):
         Bulk kinematics on a uniform grid.
     sizes : SizeClasses or sequence of float
         Class sizes (> 0).
-    c, tau, diffusion
+    c, tau, diffusion, closure, segregation
         As in :func:`popbal.steady_mixture`.
+    scaling : HarmonicScaling or PowerLawScaling
+        The compiled rate evaluates ``f = (s̄_H/s)^α`` itself, so only these two are accepted.
     """
 
     explicit_time_dependence = False
@@ -51,14 +61,21 @@ class MixturePDE(pde.PDEBase):
         c: float = DEFAULT_DRAG_RATE,
         tau: float = DEFAULT_CORRELATION_TIME,
         diffusion: Diffusion = "class",
+        *,
+        closure: Closure = "fick",
+        scaling: HarmonicScaling | PowerLawScaling = HarmonicScaling(),
+        segregation: SegregationClosure = DEFAULT_SEGREGATION,
     ) -> None:
         super().__init__()
         self.field = require_field(field)
         self.grid = cartesian_grid(field)
         self.sizes = np.asarray(sizes.sizes if isinstance(sizes, SizeClasses) else sizes, dtype=float)
-        self.params = mixture_parameters(c, tau, diffusion)
-        self.geometry = MixtureGeometry.from_field(field)
-        self.exchange = MixtureExchange(self.geometry, self.sizes, self.params.c, self.params.tau, diffusion)
+        if not isinstance(scaling, HarmonicScaling | PowerLawScaling):
+            raise ValueError(f"MixturePDE evaluates HarmonicScaling and PowerLawScaling only, got {scaling!r}")
+        self._exponent = float(getattr(scaling, "exponent", 1.0))
+        self.params = mixture_parameters(c, tau, diffusion, closure, scaling, segregation)
+        self.geometry = MixtureGeometry.from_field(field, segregation)
+        self.exchange = MixtureExchange(self.geometry, self.sizes, self.params)
         self._area = field.grid.cell_area.ravel().copy()
 
     def initial_state(self, fractions: Sequence[float] | np.ndarray) -> pde.FieldCollection:
@@ -75,8 +92,8 @@ class MixturePDE(pde.PDEBase):
         exchange = self.exchange.evaluate(self.geometry.from_grid(np.moveaxis(state.data, 0, -1)))
         g = self.geometry
         outflow = np.zeros((self.sizes.size, g.n_cells))
-        np.add.at(outflow.T, g.lower, (g.length * exchange.coefficients.a).T)
-        np.add.at(outflow.T, g.upper, (g.length * exchange.coefficients.b).T)
+        np.add.at(outflow.T, g.lower, g.length[:, None] * exchange.a)
+        np.add.at(outflow.T, g.upper, g.length[:, None] * exchange.b)
         return float(1.0 / np.max(outflow / g.volume))
 
     def evolution_rate(self, state: pde.FieldCollection, t: float = 0) -> pde.FieldCollection:
@@ -91,11 +108,13 @@ class MixturePDE(pde.PDEBase):
         g = self.geometry
         lower, upper = g.active[g.lower], g.active[g.upper]
         length, spacing, velocity = g.length, g.spacing, g.bulk_velocity
-        divergence, pressure = g.stress_divergence, g.pressure
+        driver, pressure = g.driver, g.pressure
+        cell_pressure = self.field.kinetic_pressure.ravel().copy()
         lower_weight, upper_weight = g.lower_weight, g.upper_weight
         total_lower, total_upper = self.exchange.total_lower, self.exchange.total_upper
         area, inverse_sizes = self._area, 1.0 / self.sizes
-        c, tau, class_diffusion = self.params.c, self.params.tau, self.params.diffusion == "class"
+        coefficient, exponent, tau = self.exchange.coefficient, self._exponent, self.params.tau
+        class_diffusion, ito = self.params.diffusion == "class", self.params.closure == "ito"
         n_classes, n_points = self.sizes.size, area.size
         shape = state.data.shape
 
@@ -109,17 +128,20 @@ class MixturePDE(pde.PDEBase):
                 length,
                 spacing,
                 velocity,
-                divergence,
+                driver,
                 pressure,
+                cell_pressure,
                 lower_weight,
                 upper_weight,
                 total_lower,
                 total_upper,
                 area,
                 inverse_sizes,
-                c,
+                coefficient,
+                exponent,
                 tau,
                 class_diffusion,
+                ito,
                 out,
             )
             return out.reshape(shape)

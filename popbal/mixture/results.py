@@ -8,17 +8,49 @@ from typing import Any
 
 import numpy as np
 
+from popbal.closures import DEFAULT_SEGREGATION, HarmonicScaling, SegregationClosure, StressScaling
 from popbal.fields.kinematic import KinematicField
+from popbal.mixture.distribution import LocalDistribution, class_edges, size_quantiles
 from popbal.mixture.size_classes import SizeClasses, harmonic_mean_size, mean_size
 
 
 @dataclass(frozen=True)
 class MixtureParameters:
-    """Model parameters of a mixture run: drag rate c (1/s), correlation time τ (s), diffusion option."""
+    """Model parameters of a mixture run.
+
+    Attributes
+    ----------
+    c : float
+        Drag rate, 1/s.
+    tau : float
+        Correlation time, s.
+    diffusion : {"class", "common"}
+        Class diffusivities ``f_k τ p_k`` or one diffusivity ``τ p_k``.
+    closure : {"fick", "ito"}
+        Form of the diffusion term (MODEL.md §3).
+    scaling : StressScaling
+        The kinetic-stress fraction ``f(s, s̄_H)``.
+    segregation : SegregationClosure
+        The segregation velocity ``β (1 − f) G``; it must conserve volume.
+    """
 
     c: float
     tau: float
     diffusion: str
+    closure: str = "fick"
+    scaling: StressScaling = HarmonicScaling()
+    segregation: SegregationClosure = DEFAULT_SEGREGATION
+
+    def record(self) -> dict[str, Any]:
+        """JSON-ready description for run metadata."""
+        return {
+            "c": self.c,
+            "tau": self.tau,
+            "diffusion": self.diffusion,
+            "closure": self.closure,
+            "scaling": repr(self.scaling),
+            "segregation": self.segregation.name,
+        }
 
 
 @dataclass(eq=False)
@@ -86,6 +118,33 @@ class MixtureComposition:
     def select(self, k: int) -> np.ndarray:
         """φ of class k, shape (nx, nz)."""
         return self.phi[..., k]
+
+    def distribution_at(self, x: float, z: float) -> LocalDistribution:
+        """The local grain-size distribution of the active cell that contains ``(x, z)`` (m).
+
+        Raises
+        ------
+        ValueError
+            If the point lies outside the grid or in an inactive cell.
+        """
+        grid = self.field.grid
+        i = int(np.searchsorted(grid.x_edges, x, side="right")) - 1
+        j = int(np.searchsorted(grid.z_edges, z, side="right")) - 1
+        if not (0 <= i < grid.shape[0] and 0 <= j < grid.shape[1]) or not self.field.mask[i, j]:
+            raise ValueError(f"(x, z) = ({x:g}, {z:g}) m is not in an active cell of the bed")
+        edges, order = class_edges(self.classes)
+        return LocalDistribution(
+            self.sizes[order], self.phi[i, j, order], edges, (float(grid.x[i]), float(grid.z[j]))
+        )
+
+    def size_quantile(self, passing: float) -> np.ndarray:
+        """Local size ``d_p`` that the volume fraction ``passing`` passes (0.5: d50), shape (nx, nz), NaN outside.
+
+        The local cumulative distribution is linear in ln s inside each class's bin
+        (:mod:`popbal.mixture.distribution`).
+        """
+        edges, order = class_edges(self.classes)
+        return self._active_map(size_quantiles(self.phi[self.field.mask][:, order], edges, float(passing)))
 
     def diagnostics(self) -> dict[str, Any]:
         """Conservation and bound checks, JSON-ready."""

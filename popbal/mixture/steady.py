@@ -6,9 +6,17 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from popbal.closures import DEFAULT_CORRELATION_TIME, DEFAULT_DRAG_RATE
+from popbal.closures import (
+    DEFAULT_CORRELATION_TIME,
+    DEFAULT_DRAG_RATE,
+    DEFAULT_SEGREGATION,
+    Closure,
+    HarmonicScaling,
+    SegregationClosure,
+    StressScaling,
+)
 from popbal.fields.kinematic import KinematicField
-from popbal.mixture.arguments import mixture_problem
+from popbal.mixture.arguments import mixture_parameters, mixture_problem
 from popbal.mixture.exchange import Diffusion
 from popbal.mixture.newton import steady_newton
 from popbal.mixture.results import MixtureState
@@ -29,6 +37,9 @@ def steady_mixture(
     tau: float = DEFAULT_CORRELATION_TIME,
     diffusion: Diffusion = "class",
     *,
+    closure: Closure = "fick",
+    scaling: StressScaling = HarmonicScaling(),
+    segregation: SegregationClosure = DEFAULT_SEGREGATION,
     tol: float = DEFAULT_TOLERANCE,
     max_iterations: int = 100,
     initial_step: float = DEFAULT_INITIAL_STEP,
@@ -55,6 +66,13 @@ def steady_mixture(
         Correlation time of the velocity fluctuations, s.
     diffusion : {"class", "common"}
         ``D_k = f_k τ p_k`` per class, or ``D = τ p_k`` for every class.
+    closure : {"fick", "ito"}
+        Form of the diffusion term (MODEL.md §3): ``∇·(D_k ∇φ_k)`` or ``∇·∇(D_k φ_k)``.
+    scaling : StressScaling
+        Kinetic-stress fraction ``f(s, s̄_H)``, e.g. :class:`popbal.closures.PowerLawScaling`.
+    segregation : SegregationClosure
+        Segregation velocity ``β (1 − f) G`` (:mod:`popbal.closures`); closures whose size factor is
+        not ``1 − f`` (``conserves_volume`` False) raise ValueError.
     tol : float
         Target relative residual (net over gross exchange).
     max_iterations : int
@@ -84,7 +102,8 @@ def steady_mixture(
     True
     """
     field = require_field(field)
-    params, geometry, classes, phi, newton = mixture_problem(field, sizes, fractions, c, tau, diffusion)
+    params = mixture_parameters(c, tau, diffusion, closure, scaling, segregation)
+    geometry, classes, phi, newton = mixture_problem(field, sizes, fractions, params)
     iterate, report = steady_newton(
         newton,
         phi,

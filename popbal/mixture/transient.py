@@ -9,9 +9,17 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from popbal.checks import require_time_stepping
-from popbal.closures import DEFAULT_CORRELATION_TIME, DEFAULT_DRAG_RATE
+from popbal.closures import (
+    DEFAULT_CORRELATION_TIME,
+    DEFAULT_DRAG_RATE,
+    DEFAULT_SEGREGATION,
+    Closure,
+    HarmonicScaling,
+    SegregationClosure,
+    StressScaling,
+)
 from popbal.fields.kinematic import KinematicField
-from popbal.mixture.arguments import mixture_problem
+from popbal.mixture.arguments import mixture_parameters, mixture_problem
 from popbal.mixture.exchange import Diffusion, MixtureExchange
 from popbal.mixture.newton import (
     MIN_STEP_FRACTION,
@@ -91,6 +99,9 @@ def evolve_mixture(
     c: float = DEFAULT_DRAG_RATE,
     tau: float = DEFAULT_CORRELATION_TIME,
     diffusion: Diffusion = "class",
+    closure: Closure = "fick",
+    scaling: StressScaling = HarmonicScaling(),
+    segregation: SegregationClosure = DEFAULT_SEGREGATION,
     n_snapshots: int = 11,
     progress: bool = False,
 ) -> MixtureEvolution:
@@ -116,7 +127,7 @@ def evolve_mixture(
         Duration, s (> 0).
     dt : float
         Step, s; shortened so that a whole number of steps reaches ``t_end``.
-    c, tau, diffusion
+    c, tau, diffusion, closure, scaling, segregation
         As in :func:`popbal.steady_mixture`.
     n_snapshots : int
         Stored, equally spaced snapshots (≥ 2, including t = 0 and ``t_end``).
@@ -129,7 +140,8 @@ def evolve_mixture(
     """
     field = require_field(field)
     t_end, dt, n_snapshots = require_time_stepping(t_end, dt, n_snapshots)
-    params, geometry, classes, phi, newton = mixture_problem(field, sizes, fractions, c, tau, diffusion)
+    params = mixture_parameters(c, tau, diffusion, closure, scaling, segregation)
+    geometry, classes, phi, newton = mixture_problem(field, sizes, fractions, params)
     inventories = newton.inventories
     stepper = _Stepper(newton)
 
