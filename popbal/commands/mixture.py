@@ -1,18 +1,39 @@
-"""``popbal mixture``: steady or transient volume fractions of a polydisperse mixture."""
+"""``popbal mixture``: steady or transient volume fractions of a polydisperse mixture.
+
+Steady runs print one line per Newton step (step, residual, next pseudo-time
+step, elapsed time). Both kinds of run store their last state in the output
+folder after every Newton step or snapshot (``.popbal-mixture-checkpoint.npz``,
+written atomically, removed when the run finishes); ``--restart`` continues an
+interrupted run from it.
+"""
 
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
-from popbal.closures import DEFAULT_CORRELATION_TIME, DEFAULT_DRAG_RATE
-from popbal.commands.common import add_field_arguments, folder_metadata, load_kinematics, number_list
+import numpy as np
+
+from popbal.closures import HarmonicScaling, PowerLawScaling, segregation_closure
+from popbal.commands.common import (
+    add_field_arguments,
+    add_model_arguments,
+    folder_metadata,
+    load_kinematics,
+    model_configuration,
+    number_list,
+)
 from popbal.io.run_folder import run_folder
 from popbal.mixture.exchange import DIFFUSION_OPTIONS
+from popbal.mixture.newton import NewtonProgress
 from popbal.mixture.outputs import write_mixture_outputs
 from popbal.mixture.size_classes import SizeClasses, size_classes
 from popbal.mixture.steady import steady_mixture
 from popbal.mixture.transient import DEFAULT_TIME_STEP, evolve_mixture
+
+#: Name of the checkpoint file in the output folder.
+CHECKPOINT_NAME = ".popbal-mixture-checkpoint.npz"
 
 
 def distribution_triple(text: str) -> tuple[float, float, int]:
@@ -42,6 +63,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         metavar="LOW,HIGH,N",
         help="uniform distribution on [LOW, HIGH] cut into N classes",
     )
+    group.add_argument(
+        "--sieve",
+        type=Path,
+        metavar="FILE",
+        help="measured sieve curve: a CSV file of size,passing-fraction rows (passing from 0 to 1), cut into "
+        "--classes classes of equal volume",
+    )
+    parser.add_argument("--classes", type=int, metavar="N", help="number of classes of --sieve")
     parser.add_argument(
         "--fractions", type=number_list, metavar="F[,F...]", help="bed volume fractions of --sizes (sum 1)"
     )
@@ -51,9 +80,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default="class",
         help="class or common diffusivity (default %(default)s)",
     )
-    parser.add_argument("--c", type=float, default=DEFAULT_DRAG_RATE, help="drag rate c, 1/s (default %(default)s)")
+    add_model_arguments(parser)
     parser.add_argument(
-        "--tau", type=float, default=DEFAULT_CORRELATION_TIME, help="correlation time, s (default %(default)s)"
+        "--scaling-exponent",
+        type=float,
+        default=None,
+        metavar="ALPHA",
+        help="kinetic-stress scaling f = (s̄_H/s)^ALPHA (default: the paper's f = s̄_H/s)",
     )
     parser.add_argument(
         "--t-end", type=float, default=None, help="run this long (s) from a well-mixed bed instead of the steady state"
@@ -64,6 +97,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_field_arguments(parser)
     parser.add_argument(
         "--out", type=Path, default=Path("popbal-mixture"), help="output directory (default %(default)s)"
+    )
+    parser.add_argument(
+        "--restart",
+        action="store_true",
+        help=f"continue an interrupted run from the last state stored in --out ({CHECKPOINT_NAME})",
     )
     parser.set_defaults(run=run, task="mixture")
 
@@ -76,6 +114,10 @@ def classes_from_arguments(args: argparse.Namespace) -> SizeClasses:
         return size_classes(args.sizes, args.fractions)
     if args.fractions is not None:
         raise ValueError("--fractions applies only to --sizes")
+    if (args.classes is not None) != (args.sieve is not None):
+        raise ValueError("--sieve and --classes go together")
+    if args.sieve is not None:
+        return size_classes(sieve=read_sieve_curve(args.sieve), n=args.classes)
     if args.lognormal is not None:
         median, sigma, n = args.lognormal
         return size_classes(lognormal=(median, sigma), n=n)
@@ -83,8 +125,52 @@ def classes_from_arguments(args: argparse.Namespace) -> SizeClasses:
     return size_classes(uniform=(low, high), n=n)
 
 
+def read_sieve_curve(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """Sizes and passing fractions from a CSV file of ``size,passing`` rows (``#`` comments and a header allowed)."""
+    rows = []
+    for number, line in enumerate(path.read_text(encoding="utf-8").splitlines(), start=1):
+        text = line.split("#", 1)[0].strip()
+        if not text:
+            continue
+        fields = [item.strip() for item in text.split(",")]
+        try:
+            values = [float(item) for item in fields]
+        except ValueError:
+            if rows:
+                raise ValueError(f"{path}, line {number}: expected two numbers size,passing, got {text!r}") from None
+            continue  # a header
+        if len(values) != 2:
+            raise ValueError(f"{path}, line {number}: expected two numbers size,passing, got {text!r}")
+        rows.append(values)
+    if len(rows) < 2:
+        raise ValueError(f"{path} holds {len(rows)} rows of size,passing; a sieve curve needs at least two")
+    curve = np.array(rows)
+    return curve[:, 0], curve[:, 1]
+
+
+def print_newton_step(progress: NewtonProgress) -> None:
+    """One line per accepted Newton step, on standard error."""
+    dt = "∞" if not np.isfinite(progress.dt) else f"{progress.dt:.3g} s"
+    print(
+        f"Newton step {progress.step}: residual {progress.residual:.2e}, next Δt {dt}, "
+        f"{progress.krylov} GMRES iterations, {progress.wall_time:.1f} s",
+        file=sys.stderr,
+        flush=True,
+    )
+
+
 def run(args: argparse.Namespace) -> int:
     classes = classes_from_arguments(args)
+    scaling = HarmonicScaling() if args.scaling_exponent is None else PowerLawScaling(args.scaling_exponent)
+    model = {
+        "c": args.c,
+        "tau": args.tau,
+        "diffusion": args.diffusion,
+        "closure": args.closure,
+        "scaling": scaling,
+        "segregation": segregation_closure(args.segregation),
+    }
+    checkpoint = args.out / CHECKPOINT_NAME
     with run_folder(args.out) as folder:
         field = load_kinematics(args, n_classes=len(classes))
         configuration = {
@@ -93,12 +179,15 @@ def run(args: argparse.Namespace) -> int:
             "sizes": classes.sizes.tolist(),
             "fractions": classes.fractions.tolist(),
             "diffusion": args.diffusion,
-            "c": args.c,
-            "tau": args.tau,
+            "scaling": repr(scaling),
+            **model_configuration(args),
             "t_end": args.t_end,
+            "restart": args.restart,
         }
         if args.t_end is None:
-            result = steady_mixture(field, classes, c=args.c, tau=args.tau, diffusion=args.diffusion, progress=True)
+            result = steady_mixture(
+                field, classes, **model, callback=print_newton_step, checkpoint=checkpoint, resume=args.restart
+            )
             solver = {"residual": result.residual, "newton_iterations": result.iterations, **result.info}
             title = "steady state"
         else:
@@ -108,20 +197,25 @@ def run(args: argparse.Namespace) -> int:
                 None,
                 args.t_end,
                 dt=args.dt,
-                c=args.c,
-                tau=args.tau,
-                diffusion=args.diffusion,
+                **model,
                 progress=True,
+                checkpoint=checkpoint,
+                resume=args.restart,
             )
             solver = {**result.info, **result.worst_over_time()}
             configuration["dt"] = args.dt
             title = f"after {args.t_end:g} s"
         metadata = folder_metadata(folder, configuration, field)
         summary = write_mixture_outputs(folder.path, result, solver, metadata, title=title)
+    checkpoint.unlink(missing_ok=True)
+    if result.info.get("resumed_from_step"):
+        print(f"resumed from step {result.info['resumed_from_step']} of {checkpoint}")
     print(f"{len(classes)} classes ({classes.description}), {title}")
     for entry in summary["classes"]:
         size, fraction, error = entry["size"], entry["bed_fraction"], entry["inventory_error"]
         print(f"  s = {size:<8.4g} bed fraction {fraction:.4f}, inventory error {error:.1e}")
+    d50 = summary["d50_range"]
+    print(f"local d50 {d50[0]:.4g} … {d50[1]:.4g}")
     x, z = summary["largest_mean_size_at"]
     print(
         f"mean size {summary['mean_size_range'][0]:.4g} … {summary['mean_size_range'][1]:.4g}, largest at (x, z) = "

@@ -20,6 +20,7 @@ nothing is ever clipped or renormalised.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -178,6 +179,37 @@ class MixtureNewton:
         return delta, multipliers, total
 
 
+@dataclass(frozen=True, eq=False)
+class NewtonProgress:
+    """Where a steady Newton iteration stands after an accepted step.
+
+    Attributes
+    ----------
+    step : int
+        Accepted Newton steps so far (this run).
+    residual : float
+        Relative residual after the step.
+    dt : float
+        Pseudo-time step of the next step, s (inf for plain Newton).
+    krylov : int
+        GMRES iterations of the step.
+    wall_time : float
+        s since the start of this run.
+    phi : ndarray, shape (N, n_cells)
+        The fractions after the step.
+    multipliers : ndarray, shape (N,)
+        The inventory multipliers λ, 1/s.
+    """
+
+    step: int
+    residual: float
+    dt: float
+    krylov: int
+    wall_time: float
+    phi: np.ndarray
+    multipliers: np.ndarray
+
+
 @dataclass(eq=False)
 class Iterate:
     """A Newton iterate: the exchange of a state φ and the inventory multipliers λ (1/s, shape (N,))."""
@@ -225,7 +257,13 @@ def step_growth(residual: float, new_residual: float) -> float:
     return float(np.clip(ratio**STEP_GROWTH_EXPONENT, *STEP_GROWTH))
 
 
-def _polish(newton: MixtureNewton, iterate: Iterate, residual: float, report: NewtonReport) -> tuple[Iterate, float]:
+def _polish(
+    newton: MixtureNewton,
+    iterate: Iterate,
+    residual: float,
+    report: NewtonReport,
+    notify: Callable[[Iterate, float, float, int], None],
+) -> tuple[Iterate, float]:
     """Up to :data:`POLISH_STEPS` plain Newton steps, while they stay non-negative and reduce the residual.
 
     Near round-off the residual no longer measures the error in the direction
@@ -246,6 +284,7 @@ def _polish(newton: MixtureNewton, iterate: Iterate, residual: float, report: Ne
         report.history.append({"dt": np.inf, "residual": polished_residual, "krylov": krylov, "fraction": 1.0})
         improvement = polished_residual / residual if residual > 0 else 1.0
         iterate, residual = polished, polished_residual
+        notify(iterate, residual, np.inf, krylov)
         if improvement > 0.5:
             break
     return iterate, residual
@@ -259,8 +298,13 @@ def steady_newton(
     tol: float,
     max_iterations: int,
     progress: bool = False,
+    multipliers: np.ndarray | None = None,
+    callback: Callable[[NewtonProgress], None] | None = None,
 ) -> tuple[Iterate, NewtonReport]:
     """Pseudo-transient Newton iteration from ``phi`` (N, n_cells) to the steady state.
+
+    ``multipliers`` (N,) continue the inventory multipliers of an earlier run
+    (zero by default); ``callback`` is called after every accepted step.
 
     Returns
     -------
@@ -277,10 +321,17 @@ def steady_newton(
     volume = exchange.geometry.volume
     report = NewtonReport()
     start = time.perf_counter()
-    iterate = Iterate(exchange.evaluate(phi), np.zeros(exchange.n_classes))
+    start_multipliers = np.zeros(exchange.n_classes) if multipliers is None else np.asarray(multipliers, dtype=float)
+    iterate = Iterate(exchange.evaluate(phi), start_multipliers)
     residual = iterate.relative_residual(volume)
     step = float(initial_step)
     bar = tqdm(total=max_iterations, disable=not progress, desc="steady mixture (Newton)", unit="step")
+
+    def notify(current: Iterate, current_residual: float, dt: float, krylov: int) -> None:
+        if callback is not None:
+            wall = time.perf_counter() - start
+            callback(NewtonProgress(report.iterations, current_residual, dt, krylov, wall, current.phi, current.multipliers))
+
     try:
         while residual > tol:
             if report.iterations >= max_iterations:
@@ -310,7 +361,8 @@ def steady_newton(
             iterate, residual = new, new_residual
             bar.update(1)
             bar.set_postfix(residual=f"{residual:.1e}", dt=f"{step:.1e}s")
-        iterate, residual = _polish(newton, iterate, residual, report)
+            notify(iterate, residual, step, krylov)
+        iterate, residual = _polish(newton, iterate, residual, report, notify)
     finally:
         bar.close()
     report.residual = residual

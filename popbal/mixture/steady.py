@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import os
+from collections.abc import Callable, Sequence
+from pathlib import Path
 
 import numpy as np
 
@@ -17,8 +19,9 @@ from popbal.closures import (
 )
 from popbal.fields.kinematic import KinematicField
 from popbal.mixture.arguments import mixture_parameters, mixture_problem
+from popbal.mixture.checkpoint import problem_description, read_checkpoint, write_checkpoint
 from popbal.mixture.exchange import Diffusion
-from popbal.mixture.newton import steady_newton
+from popbal.mixture.newton import NewtonProgress, steady_newton
 from popbal.mixture.results import MixtureState
 from popbal.mixture.size_classes import SizeClasses
 from popbal.solvers.arguments import require_field
@@ -44,6 +47,9 @@ def steady_mixture(
     max_iterations: int = 100,
     initial_step: float = DEFAULT_INITIAL_STEP,
     progress: bool = False,
+    callback: Callable[[NewtonProgress], None] | None = None,
+    checkpoint: str | os.PathLike | None = None,
+    resume: bool = False,
 ) -> MixtureState:
     """Steady volume fractions φ(x, z, s) of a mixture, from a well-mixed start.
 
@@ -81,6 +87,14 @@ def steady_mixture(
         First pseudo-time step, s.
     progress : bool
         Show a tqdm progress bar of the Newton steps.
+    callback : callable, optional
+        Called with a :class:`~popbal.mixture.newton.NewtonProgress` after every accepted Newton step.
+    checkpoint : path-like, optional
+        ``.npz`` file that receives the iterate after every accepted step, atomically
+        (:mod:`popbal.mixture.checkpoint`).
+    resume : bool
+        Continue from ``checkpoint`` if it exists (its fractions, multipliers, pseudo-time
+        step and inventories); it must have been written for the same problem.
 
     Returns
     -------
@@ -92,6 +106,8 @@ def steady_mixture(
     ------
     popbal.mixture.newton.ConvergenceError
         If the residual does not fall below ``tol``.
+    popbal.mixture.checkpoint.CheckpointMismatch
+        If ``resume`` finds a checkpoint of another problem.
 
     Examples
     --------
@@ -104,6 +120,21 @@ def steady_mixture(
     field = require_field(field)
     params = mixture_parameters(c, tau, diffusion, closure, scaling, segregation)
     geometry, classes, phi, newton = mixture_problem(field, sizes, fractions, params)
+    problem = problem_description("steady", field, classes, params, phi, tol=tol)
+    multipliers, resumed_from = None, 0
+    if resume and checkpoint is not None and Path(checkpoint).exists():
+        stored = read_checkpoint(checkpoint, problem)
+        phi, multipliers = stored["phi"], stored["multipliers"]
+        newton.inventories = stored["inventories"]
+        initial_step, resumed_from = float(stored["dt"]), int(stored["step"])
+
+    def observe(state: NewtonProgress) -> None:
+        if checkpoint is not None:
+            arrays = {"phi": state.phi, "multipliers": state.multipliers, "inventories": newton.inventories}
+            write_checkpoint(checkpoint, problem, {**arrays, "dt": np.array(state.dt), "step": np.array(resumed_from + state.step)})
+        if callback is not None:
+            callback(state)
+
     iterate, report = steady_newton(
         newton,
         phi,
@@ -111,6 +142,8 @@ def steady_mixture(
         tol=tol,
         max_iterations=max_iterations,
         progress=progress,
+        multipliers=multipliers,
+        callback=observe,
     )
     return MixtureState(
         field=field,
@@ -127,6 +160,7 @@ def steady_mixture(
             "krylov_iterations": report.krylov_iterations,
             "factorisations": newton.factorisations,
             "wall_time": report.wall_time,
+            "resumed_from_step": resumed_from,
             "history": report.history,
         },
     )

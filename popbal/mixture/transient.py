@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Sequence
+from pathlib import Path
 
 import numpy as np
 from tqdm.auto import tqdm
@@ -20,6 +22,7 @@ from popbal.closures import (
 )
 from popbal.fields.kinematic import KinematicField
 from popbal.mixture.arguments import mixture_parameters, mixture_problem
+from popbal.mixture.checkpoint import problem_description, read_checkpoint, write_checkpoint
 from popbal.mixture.exchange import Diffusion, MixtureExchange
 from popbal.mixture.newton import (
     MIN_STEP_FRACTION,
@@ -104,6 +107,8 @@ def evolve_mixture(
     segregation: SegregationClosure = DEFAULT_SEGREGATION,
     n_snapshots: int = 11,
     progress: bool = False,
+    checkpoint: str | os.PathLike | None = None,
+    resume: bool = False,
 ) -> MixtureEvolution:
     """Advance a mixture from a well-mixed bed or a given φ to ``t_end``, by backward Euler.
 
@@ -133,6 +138,12 @@ def evolve_mixture(
         Stored, equally spaced snapshots (≥ 2, including t = 0 and ``t_end``).
     progress : bool
         Show a tqdm progress bar of the time steps.
+    checkpoint : path-like, optional
+        ``.npz`` file that receives the state and the snapshots so far at every
+        snapshot, atomically (:mod:`popbal.mixture.checkpoint`).
+    resume : bool
+        Continue from ``checkpoint`` if it exists; it must have been written for the
+        same problem (including ``t_end``, ``dt`` and ``n_snapshots``).
 
     Returns
     -------
@@ -149,12 +160,23 @@ def evolve_mixture(
     step = t_end / n_steps
     snapshot_steps = np.unique(np.linspace(0, n_steps, int(n_snapshots)).round().astype(int))
     start = time.perf_counter()
-    iterate = Iterate(newton.exchange.evaluate(phi), np.zeros(newton.exchange.n_classes))
-    snapshots = [geometry.to_grid(iterate.phi)]
-    for n in tqdm(range(1, n_steps + 1), disable=not progress, desc="evolve mixture (implicit)", unit="step"):
+    problem = problem_description("transient", field, classes, params, phi, n_steps=n_steps, dt=step, n_snapshots=int(n_snapshots))
+    multipliers, first = np.zeros(newton.exchange.n_classes), 1
+    snapshots = [geometry.to_grid(phi)]
+    if resume and checkpoint is not None and Path(checkpoint).exists():
+        stored = read_checkpoint(checkpoint, problem)
+        phi, multipliers, first = stored["phi"], stored["multipliers"], int(stored["step"]) + 1
+        snapshots = list(stored["snapshots"])
+    iterate = Iterate(newton.exchange.evaluate(phi), multipliers)
+    for n in tqdm(
+        range(first, n_steps + 1), disable=not progress, desc="evolve mixture (implicit)", unit="step", initial=first - 1, total=n_steps
+    ):
         iterate = stepper.advance(iterate, step)
         if n in snapshot_steps:
             snapshots.append(geometry.to_grid(iterate.phi))
+            if checkpoint is not None:
+                arrays = {"phi": iterate.phi, "multipliers": iterate.multipliers, "snapshots": np.array(snapshots)}
+                write_checkpoint(checkpoint, problem, {**arrays, "step": np.array(n)})
     return MixtureEvolution(
         field=field,
         classes=classes,
@@ -171,6 +193,7 @@ def evolve_mixture(
             "halvings": stepper.halvings,
             "factorisations": newton.factorisations,
             "inventory_multipliers": iterate.multipliers.tolist(),
+            "resumed_from_step": first - 1,
             "wall_time": time.perf_counter() - start,
         },
     )
