@@ -9,12 +9,17 @@ Kinematics come from models, PIV (:mod:`popbal.piv`) or a LAMMPS DEM cell (:mod:
 from importlib.metadata import PackageNotFoundError, version
 
 from popbal.closures import (
+    DensityWeightedSegregation,
     HarmonicScaling,
     KineticStressSegregation,
     PowerLawScaling,
+    PressureGravitySegregation,
+    SegregationClosure,
     SegregationParameters,
+    ShearGravitySegregation,
     StressScaling,
     diffusivity,
+    segregation_closure,
     segregation_velocity,
 )
 from popbal.dem import DEMCell, IntruderSet, dem_field, run_cell
@@ -94,8 +99,13 @@ __all__ = [
     "fit_drag_rate",
     "load_observations",
     "run_sweep",
+    "DensityWeightedSegregation",
     "HarmonicScaling",
     "KineticStressSegregation",
+    "PressureGravitySegregation",
+    "SegregationClosure",
+    "ShearGravitySegregation",
+    "segregation_closure",
     "ImageTransform",
     "IntruderDensity",
     "IntruderEvolution",

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import least_squares
 
-from popbal.fields.perpetual_avalanche import PerpetualAvalancheParameters, kinetic_pressure
+from popbal.fields.perpetual_avalanche import SPECIFICATION_PRESSURE, PerpetualAvalancheParameters, kinetic_pressure
 from popbal.io import load_field
 from popbal.io.atomic import write_text_atomic
 
@@ -71,10 +71,15 @@ def main() -> None:
     field = load_field(DEM_FIELD)
     default = PerpetualAvalancheParameters()
     fitted, rms = fit(field, default.H)
+    specification = PerpetualAvalancheParameters(**SPECIFICATION_PRESSURE)
     analytic = kinetic_pressure(field.grid.x, field.grid.z, default)
     fitted_map = kinetic_pressure(field.grid.x, field.grid.z, fitted)
+    spec_map = kinetic_pressure(field.grid.x, field.grid.z, specification)
     keep = dense_cells(field, default.H)
-    rms_default = float(np.sqrt(np.mean((np.log(analytic[keep]) - np.log(field.kinetic_pressure[keep])) ** 2)))
+
+    def rms_of(values: np.ndarray) -> float:
+        return float(np.sqrt(np.mean((np.log(values[keep]) - np.log(field.kinetic_pressure[keep])) ** 2)))
+
     lines = [
         "# The analytic field's kinetic pressure against the DEM cell's",
         "",
@@ -87,14 +92,16 @@ def main() -> None:
         f"| fitted | {fitted.p_b * 1e3:.2f} | {fitted.p_s * 1e3:.2f} | {fitted.pressure_decay:.3f} | "
         f"{fitted.beta:+.2f} | {rms:.3f} |",
         f"| popbal's default | {default.p_b * 1e3:.2f} | {default.p_s * 1e3:.2f} | {default.pressure_decay:.3f} | "
-        f"{default.beta:+.2f} | {rms_default:.3f} |",
+        f"{default.beta:+.2f} | {rms_of(analytic):.3f} |",
+        f"| MODEL.md §7 (before issue 12) | {specification.p_b * 1e3:.2f} | {specification.p_s * 1e3:.2f} | "
+        f"{specification.pressure_decay:.3f} | {specification.beta:+.2f} | {rms_of(spec_map):.3f} |",
         "",
         "Middle 60 % of the cell, per height (1e-3 m²/s²):",
         "",
-        "| z (mm) | DEM | fitted | default |",
-        "|---|---|---|---|",
+        "| z (mm) | DEM | fitted | default | MODEL.md §7 |",
+        "|---|---|---|---|---|",
     ]
-    profiles = [middle_profile(field, v) for v in (field.kinetic_pressure, fitted_map, analytic)]
+    profiles = [middle_profile(field, v) for v in (field.kinetic_pressure, fitted_map, analytic, spec_map)]
     for j, z in enumerate(field.grid.z):
         if z > default.H:
             break

@@ -45,7 +45,7 @@ class PerpetualAvalancheParameters:
     The kinetic-pressure defaults follow the DEM cell's measured profile: lowest at
     the belt, where grains lock into its teeth, rising towards the free surface
     (``validation/default_field_profile.py`` fits p_b = 1.5e-3, p_s = 5.2e-3,
-    ℓ_p = 0.013 m, β = 0.68 to the dense part of the bed; the defaults are within
+    ℓ_p = 0.013 m, β = 0.67 to the dense part of the bed; the defaults are within
     4 % of that fit's RMS misfit in ln p_k and keep the fig.-3 attractor). Before
     the segregation default moved to ``towards="higher"`` (issue 12) they were
     p_b = 6e-3, p_s = 2e-4, β = 1.5 (MODEL.md §7): pass those to reproduce older results.

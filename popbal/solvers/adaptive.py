@@ -38,7 +38,7 @@ from popbal.operator.schemes import CentralDifferencing
 from popbal.operator.transport import IntruderTransport
 from popbal.solvers.accuracy import ErrorEstimate, density_moments, richardson_estimate
 from popbal.solvers.backends import available_memory, direct_memory_estimate, make_factorizer
-from popbal.solvers.corrected import MAX_PICARD_STEPS, corrected_stationary_distribution
+from popbal.solvers.corrected import MAX_PICARD_STEPS, PICARD_TOLERANCE, corrected_stationary_distribution
 from popbal.solvers.stationary import relative_residual, stationary_distribution
 
 #: Grid points per standard deviation of the density on the coarser grid of the pair;
@@ -54,6 +54,9 @@ REDESIGN_GROWTH = 1.5
 PILOT_SHAPE = (64, 32)
 #: Picard steps of the pilot solve, which only has to locate the probability.
 PILOT_PICARD_STEPS = 8
+#: The Picard iterations of the coarse and fine solves stop at an L1 change of ``accuracy`` times this:
+#: a change of 1e-3 moves the moments by ~1e-4 of themselves, far below the accuracy asked for.
+PICARD_TOLERANCE_PER_ACCURACY = 0.05
 #: Largest number of sub-cells per data cell along one axis.
 MAX_FACTOR = 256
 #: Schemes accepted by the steady solvers, and the convergence order each one is estimated with.
@@ -98,6 +101,7 @@ def solve_on_grid(
     initial_density: np.ndarray | None = None,
     solver: str = "superlu",
     max_iterations: int = MAX_PICARD_STEPS,
+    picard_tolerance: float = PICARD_TOLERANCE,
 ) -> GridSolve:
     """Steady density of one intruder size on the grid of ``field``.
 
@@ -117,6 +121,8 @@ def solve_on_grid(
         Direct factoriser.
     max_iterations : int
         Largest number of Picard steps of the corrected scheme.
+    picard_tolerance : float
+        L1 change of the probabilities at which the Picard iteration stops.
     """
     start = time.perf_counter()
     transport = IntruderTransport(field)
@@ -133,7 +139,9 @@ def solve_on_grid(
         initial = None
         if initial_density is not None:
             initial = np.maximum(initial_density.ravel()[active] * area, np.finfo(float).tiny)
-        solve = corrected_stationary_distribution(low, high, active, initial=initial, lu=lu, max_iterations=max_iterations)
+        solve = corrected_stationary_distribution(
+            low, high, active, initial=initial, lu=lu, max_iterations=max_iterations, tolerance=picard_tolerance
+        )
         generator, mass = solve.generator, solve.mass
         info.update(picard_iterations=solve.iterations, picard_change=solve.change, capped_faces=solve.capped_fraction)
     density = np.zeros(field.grid.mask.size)
@@ -263,6 +271,7 @@ def adaptive_steady(
         If the next refinement would exceed the memory budget.
     """
     order = SCHEME_ORDERS[scheme]
+    tolerance = min(PICARD_TOLERANCE_PER_ACCURACY * accuracy, PICARD_TOLERANCE * 10)
     pilot_field = _pilot_field(field)
     pilot = solve_on_grid(pilot_field, size_ratio, params, scheme, solver=solver, max_iterations=PILOT_PICARD_STEPS)
     levels = [dict(pilot.info, level="pilot")]
@@ -273,10 +282,15 @@ def adaptive_steady(
         _require_memory((x_edges.size - 1) * (z_edges.size - 1), accuracy)
         if coarse is None:
             coarse_field = reconstructed_field(field, every_other_edge(x_edges), every_other_edge(z_edges))
-            coarse = solve_on_grid(coarse_field, size_ratio, params, scheme, _prolong(best, coarse_field.grid), solver)
+            coarse = solve_on_grid(
+                coarse_field, size_ratio, params, scheme, _prolong(best, coarse_field.grid), solver,
+                picard_tolerance=tolerance,
+            )
             levels.append(dict(coarse.info, level="coarse"))
         fine_field = reconstructed_field(field, x_edges, z_edges)
-        fine = solve_on_grid(fine_field, size_ratio, params, scheme, _prolong(coarse, fine_field.grid), solver)
+        fine = solve_on_grid(
+            fine_field, size_ratio, params, scheme, _prolong(coarse, fine_field.grid), solver, picard_tolerance=tolerance
+        )
         levels.append(dict(fine.info, level="fine"))
         estimate = richardson_estimate(fine.grid, fine.density, coarse.grid, coarse.density, ratio=2.0, order=order)
         levels[-1]["error_estimate"] = estimate.as_dict()
