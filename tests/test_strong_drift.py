@@ -40,7 +40,8 @@ def test_fit_treats_ill_conditioned_points_as_infinite_misfit():
     truth = steady_intruder(field, 2.0, c=50.0, tau=1e-2, resolution="field", scheme="exponential_fitting", segregation=LOWER).density
     counts = np.round(1e5 * truth * field.grid.cell_area / field.grid.integrate(truth))
     with pytest.raises(IllConditionedSteadyState):
-        steady_intruder(field, 2.0, c=1e-3, tau=1e-2, resolution="field", scheme="exponential_fitting", segregation=LOWER)  # the search's low end
+        # the search's low end
+        steady_intruder(field, 2.0, c=1e-3, tau=1e-2, resolution="field", scheme="exponential_fitting", segregation=LOWER)
     fit = fit_drag_rate(
         field, 2.0, counts, c_bounds=(1e-3, 1e3), tau=1e-2, n_bootstrap=0, resolution="field", segregation=LOWER
     )
