@@ -1,40 +1,56 @@
-"""Benchmark and accuracy study of the mixture solver (issue 4).
+"""Benchmark and accuracy study of the mixture solver (issues 4 and 14).
 
-Run: ``python validation/bench_mixture.py`` (about 3 minutes on 2 cores). Writes
+Run: ``python validation/bench_mixture.py`` (about 6 minutes on 2 shared cores). Writes
 
 * ``validation/results/mixture_convergence.md``: the 1D column against its exact
-  zero-flux states (bidisperse and tridisperse, both diffusion options), with the
-  observed orders, and the intruder limit against :func:`popbal.steady_intruder`;
-* ``validation/results/bench_mixture.md``: wall time, Newton and GMRES iterations
-  and peak memory of steady states with 2, 4, 8, 16 and 32 log-normal classes
-  (median 1, σ = 0.3 of ln s) on the default 248 × 50 field, from a well-mixed
-  start, each in a fresh process, and the growth exponent of the cost with N.
+  zero-flux states (fick and ito, class and common diffusion, harmonic and power-law
+  scalings, both directions), with the observed orders, and the intruder limit
+  against :func:`popbal.steady_intruder`;
+* ``validation/results/bench_mixture.md``: wall time, Newton and GMRES iterations,
+  where the time goes and peak memory of steady states with 4, 16, 64 and 256
+  log-normal classes (median 1, σ = 0.3 of ln s) on the default 248 × 50 field,
+  default c, τ and closures, from a well-mixed start, each in a fresh process,
+  with the machine's load average, the fitted growth exponent of the cost with N,
+  and the targets of issue 14.
 
-OpenBLAS is limited to one thread (unless ``OPENBLAS_NUM_THREADS`` is set): on
-shared cores its threads turn every short dot product into a wait.
+OpenBLAS is limited to one thread in the measured processes (on shared cores its
+threads turn every short solve into a wait); one extra row measures 16 classes
+with OpenBLAS's default threads.
 """
 
 from __future__ import annotations
 
+import json
 import os
+import subprocess
+import sys
+import time
+from pathlib import Path
 
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-
-import multiprocessing  # noqa: E402
-import sys  # noqa: E402
-import time  # noqa: E402
-from pathlib import Path  # noqa: E402
-
-import numpy as np  # noqa: E402
+import numpy as np
 
 HERE = Path(__file__).resolve().parent
 RESULTS = HERE / "results"
 sys.path.insert(0, str(HERE.parent / "tests"))
 
-CLASS_COUNTS = (2, 4, 8, 16, 32)
-TARGET_SECONDS = 30.0  # for 16 classes
+CLASS_COUNTS = (4, 16, 64, 256)
+#: Issue 14's targets: wall time (s) per number of classes, and peak memory (MB) at 256 classes.
+TARGET_SECONDS = {16: 5.0, 64: 20.0, 256: 90.0}
+TARGET_PEAK_MB = 4000.0
 COLUMN_CELLS = (10, 20, 40, 80, 160)
-COLUMN_CASES = (("bidisperse", (1.0, 2.0), (0.5, 0.5)), ("tridisperse", (1.0, 1.5, 2.5), (0.3, 0.4, 0.3)))
+BIDISPERSE, TRIDISPERSE = ((1.0, 2.0), (0.5, 0.5)), ((1.0, 1.5, 2.5), (0.3, 0.4, 0.3))
+#: (mixture, diffusion, closure, scaling exponent, direction of large grains)
+COLUMN_CASES = (
+    (BIDISPERSE, "class", "fick", 1.0, "lower"),
+    (BIDISPERSE, "common", "fick", 1.0, "lower"),
+    (TRIDISPERSE, "class", "fick", 1.0, "higher"),
+    (TRIDISPERSE, "common", "fick", 1.0, "higher"),
+    (BIDISPERSE, "class", "ito", 1.0, "lower"),
+    (TRIDISPERSE, "common", "ito", 1.0, "higher"),
+    (TRIDISPERSE, "class", "fick", 0.5, "lower"),
+    (BIDISPERSE, "common", "fick", 1.5, "higher"),
+    (TRIDISPERSE, "class", "ito", 1.5, "higher"),
+)
 COLUMN_C, COLUMN_TAU, COLUMN_DEPTH = 22.0, 0.02, 0.1
 INTRUDER_RATIOS = (0.5, 2.0, 3.4)
 
@@ -47,24 +63,21 @@ def peak_rss_mb() -> float:
     raise RuntimeError("no VmHWM in /proc/self/status")
 
 
-def baseline() -> float:
-    """Peak RSS after the imports and loading the field, MB."""
-    import popbal
-
-    popbal.default_field()
-    return peak_rss_mb()
-
-
-def steady_case(n_classes: int) -> dict[str, float]:
+def steady_case(n_classes: int) -> dict:
     """One steady state with ``n_classes`` log-normal classes on the default field, in this process."""
     import popbal
     from popbal.mixture import size_classes, steady_mixture
 
     field = popbal.default_field()
-    start = time.perf_counter()
+    baseline = peak_rss_mb()
+    load = os.getloadavg()[0]
+    start, cpu = time.perf_counter(), time.process_time()
     state = steady_mixture(field, size_classes(lognormal=(1.0, 0.3), n=n_classes))
-    wall = time.perf_counter() - start
+    wall, cpu = time.perf_counter() - start, time.process_time() - cpu
     return {
+        "cpu": cpu,
+        "classes": n_classes,
+        "load": load,
         "wall": wall,
         "newton": state.iterations,
         "krylov": state.info["krylov_iterations"],
@@ -74,8 +87,22 @@ def steady_case(n_classes: int) -> dict[str, float]:
         "inventory": float(state.inventory_error.max()),
         "sum": state.sum_error,
         "min": state.min_fraction,
+        "timings": state.info["timings"],
+        "baseline": baseline,
         "peak": peak_rss_mb(),
     }
+
+
+def run_case(n_classes: int, single_thread: bool = True) -> dict:
+    """:func:`steady_case` in a fresh interpreter (OpenBLAS limited to one thread unless ``single_thread`` is False)."""
+    env = dict(os.environ)
+    env.pop("OPENBLAS_NUM_THREADS", None)
+    if single_thread:
+        env["OPENBLAS_NUM_THREADS"] = "1"
+    output = subprocess.run(
+        [sys.executable, __file__, "--case", str(n_classes)], env=env, check=True, capture_output=True, text=True
+    ).stdout
+    return json.loads(output.strip().splitlines()[-1])
 
 
 def falling_pressure(z: np.ndarray) -> np.ndarray:
@@ -88,6 +115,7 @@ def convergence_report() -> str:
     from analytic import column_field, observed_order
 
     from popbal import perpetual_avalanche, steady_intruder
+    from popbal.closures import HarmonicScaling, KineticStressSegregation, PowerLawScaling
     from popbal.mixture import steady_mixture
     from popbal.mixture.column import exact_column_fractions, exact_column_inventories
     from popbal.statistics import l1_distance
@@ -100,48 +128,53 @@ def convergence_report() -> str:
         f"## 1D column at rest, `p = 5e-3 exp(−z/0.04)` m²/s², H = {COLUMN_DEPTH} m, c = {COLUMN_C} 1/s, "
         f"τ = {COLUMN_TAU} s",
         "",
-        "Exact zero-flux states (`popbal.mixture.column`) with the fractions given at mid-height; the discrete",
-        "steady state has the exact inventories. Error: mean |φ − φ_exact| over cells and classes.",
+        "Exact zero-flux states (`popbal.mixture.column`: closed forms for the harmonic scaling with fick, the",
+        "zero-flux ODE in ln p integrated to 1e-12 otherwise) with the fractions given at mid-height; the discrete",
+        "steady state has the exact inventories. Error: mean |φ − φ_exact| over cells and classes. Direction:",
+        "where large grains go along the kinetic-stress gradient (`KineticStressSegregation(towards)`).",
         "",
-        "| mixture | diffusion | "
+        "| sizes | diffusion | closure | scaling f | large grains towards | "
         + " | ".join(f"{n} cells" for n in COLUMN_CELLS)
         + " | observed order | max Σφ error |",
-        "|---|---|" + "---|" * len(COLUMN_CELLS) + "---|---|",
+        "|---|---|---|---|---|" + "---|" * len(COLUMN_CELLS) + "---|---|",
     ]
-    for name, sizes, reference in COLUMN_CASES:
-        for diffusion in ("class", "common"):
-            errors, sums = [], []
-            for n in COLUMN_CELLS:
-                field = column_field(falling_pressure, n, COLUMN_DEPTH)
-                arguments = (
-                    falling_pressure,
-                    np.array(sizes),
-                    np.array(reference),
-                    COLUMN_DEPTH / 2,
-                    COLUMN_C,
-                    COLUMN_TAU,
-                    diffusion,
-                )
-                inventories = exact_column_inventories(field.grid.z_edges, *arguments)
-                state = steady_mixture(
-                    field, sizes, inventories / COLUMN_DEPTH, c=COLUMN_C, tau=COLUMN_TAU, diffusion=diffusion
-                )
-                errors.append(float(np.mean(np.abs(state.phi[0] - exact_column_fractions(field.z, *arguments)))))
-                sums.append(state.sum_error)
-            order = observed_order(1.0 / np.array(COLUMN_CELLS), np.array(errors))
-            print(f"column {name:<11} {diffusion:<6}: errors {np.array(errors)}, order {order:.3f}")
-            lines.append(
-                f"| {name} {sizes} | {diffusion} | "
-                + " | ".join(f"{e:.3e}" for e in errors)
-                + f" | {order:.3f} | {max(sums):.1e} |"
+    for (sizes, reference), diffusion, closure, exponent, towards in COLUMN_CASES:
+        closures = {
+            "closure": closure,
+            "scaling": HarmonicScaling() if exponent == 1.0 else PowerLawScaling(exponent),
+            "segregation": KineticStressSegregation(towards),
+        }
+        errors, sums = [], []
+        for n in COLUMN_CELLS:
+            field = column_field(falling_pressure, n, COLUMN_DEPTH)
+            arguments = (
+                falling_pressure,
+                np.array(sizes),
+                np.array(reference),
+                COLUMN_DEPTH / 2,
+                COLUMN_C,
+                COLUMN_TAU,
+                diffusion,
             )
+            inventories = exact_column_inventories(field.grid.z_edges, *arguments, **closures)
+            state = steady_mixture(
+                field, sizes, inventories / COLUMN_DEPTH, c=COLUMN_C, tau=COLUMN_TAU, diffusion=diffusion, **closures
+            )
+            exact = exact_column_fractions(field.z, *arguments, **closures)
+            errors.append(float(np.mean(np.abs(state.phi[0] - exact))))
+            sums.append(state.sum_error)
+        order = observed_order(1.0 / np.array(COLUMN_CELLS), np.array(errors))
+        label = f"{sizes} | {diffusion} | {closure} | {'s̄_H/s' if exponent == 1.0 else f'(s̄_H/s)^{exponent:g}'} | {towards}"
+        print(f"column {label}: errors {np.array(errors)}, order {order:.3f}")
+        lines.append(f"| {label} | " + " | ".join(f"{e:.3e}" for e in errors) + f" | {order:.3f} | {max(sums):.1e} |")
     field = perpetual_avalanche((62, 12))
     lines += [
         "",
         "## Intruder limit on the 62 × 12 perpetual avalanche",
         "",
         "A class of size s with inventory 1e-6 in a bed of size 1 (class diffusion), normalised, against",
-        "`steady_intruder(field, s)`: relative L1 distance (the issue's tolerance is 1e-3).",
+        "`steady_intruder(field, s, resolution='field', scheme='exponential_fitting')` (the same face scheme on the",
+        "same grid): relative L1 distance (the issue's tolerance is 1e-3).",
         "",
         "| s/s̄ | relative L1 distance |",
         "|---|---|",
@@ -149,7 +182,8 @@ def convergence_report() -> str:
     for ratio in INTRUDER_RATIOS:
         state = steady_mixture(field, [1.0, ratio], [1.0 - 1e-6, 1e-6])
         density = state.select(1) / field.grid.integrate(state.select(1))
-        distance = l1_distance(field.grid, density, steady_intruder(field, ratio).density)
+        intruder = steady_intruder(field, ratio, resolution="field", scheme="exponential_fitting")
+        distance = l1_distance(field.grid, density, intruder.density)
         print(f"intruder limit s/s̄ = {ratio}: relative L1 distance {distance:.2e}")
         lines.append(f"| {ratio} | {distance:.2e} |")
     return "\n".join(lines) + "\n"
@@ -157,58 +191,84 @@ def convergence_report() -> str:
 
 def scaling_report() -> str:
     """Markdown table of the steady-state cost per number of classes, each case in a fresh process."""
-    context = multiprocessing.get_context("spawn")
-    with context.Pool(1) as pool:
-        base = pool.apply(baseline)
-    load = os.getloadavg()[0]
+    start_load = os.getloadavg()
+    rows = []
+    for n in CLASS_COUNTS:
+        r = run_case(n)
+        rows.append(r)
+        print(
+            f"{n:>3} classes: {r['wall']:.1f} s (load {r['load']:.2f}), {r['newton']} Newton steps, {r['krylov']} GMRES "
+            f"iterations, residual {r['residual']:.1e}, inventory {r['inventory']:.1e}, peak RSS {r['peak']:.0f} MB",
+            flush=True,
+        )
+    threaded = run_case(16, single_thread=False)
+    print(f" 16 classes, default OpenBLAS threads: {threaded['wall']:.1f} s (load {threaded['load']:.2f})")
+    walls = np.array([r["wall"] for r in rows])
+    counts = np.array(CLASS_COUNTS, dtype=float)
+    exponent = float(np.polyfit(np.log(counts), np.log(walls), 1)[0])
+    upper = float(np.polyfit(np.log(counts[1:]), np.log(walls[1:]), 1)[0])
+    print(f"growth exponent of wall time with N: {exponent:.2f} (4–256), {upper:.2f} (16–256)")
     lines = [
         "# Mixture steady state: cost against the number of classes",
         "",
-        f"Measured by `validation/bench_mixture.py` on {os.cpu_count()} cores (load average {load:.2f} at the start;",
-        "the cores are shared), OpenBLAS threads: " + os.environ["OPENBLAS_NUM_THREADS"] + ".",
+        f"Measured by `validation/bench_mixture.py` on {os.cpu_count()} shared cores (load average "
+        f"{start_load[0]:.2f} / {start_load[1]:.2f} / {start_load[2]:.2f} over 1 / 5 / 15 min at the start; each row",
+        "gives the 1-min load when it started). OpenBLAS threads: 1, except where noted.",
         "Default field 248 × 50 (12 400 cells), log-normal classes (median 1, σ = 0.3 of ln s, truncated at ±3σ),",
-        "well-mixed start, pseudo-transient Newton with GMRES and the class-block LU preconditioner.",
-        f"Peak RSS is that of a fresh process; {base:.0f} MB of it is the interpreter, the imports and the field.",
+        "default c, τ, closures (fick, harmonic scaling, `DEFAULT_SEGREGATION`), well-mixed start, pseudo-transient",
+        "Newton with GMRES and the class-block LU preconditioner (classes within 0.225 in ln s share a factorisation).",
+        "Peak RSS is that of a fresh process; the baseline is the interpreter, the imports and the field.",
         "",
-        "| classes | unknowns | wall (s) | Newton steps | GMRES iterations | factorisations | rejected | residual "
-        "| max inventory error | max Σφ error | min φ | peak RSS (MB) | above baseline (MB) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| classes | unknowns | load | wall (s) | CPU (s) | target (s) | Newton steps | GMRES iterations "
+        "| factorisations | residual | max inventory error | max Σφ error | peak RSS (MB) | above baseline (MB) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    walls = []
-    for n in CLASS_COUNTS:
-        with context.Pool(1) as pool:
-            r = pool.apply(steady_case, (n,))
-        walls.append(r["wall"])
-        print(
-            f"{n:>2} classes: {r['wall']:.1f} s, {r['newton']} Newton steps, {r['krylov']} GMRES iterations, "
-            f"residual {r['residual']:.1e}, inventory {r['inventory']:.1e}, Σφ {r['sum']:.1e}, min φ {r['min']:.1e}, "
-            f"peak RSS {r['peak']:.0f} MB"
-        )
+    for r in rows:
+        target = TARGET_SECONDS.get(r["classes"])
         lines.append(
-            f"| {n} | {n * 12400} | {r['wall']:.1f} | {r['newton']} | {r['krylov']} | {r['factorisations']} "
-            f"| {r['rejected']} "
-            f"| {r['residual']:.1e} | {r['inventory']:.1e} | {r['sum']:.1e} | {r['min']:.1e} | {r['peak']:.0f} "
-            f"| {r['peak'] - base:.0f} |"
+            f"| {r['classes']} | {r['classes'] * 12400} | {r['load']:.2f} | {r['wall']:.1f} | {r['cpu']:.1f} "
+            f"| {'' if target is None else f'{target:.0f}'} | {r['newton']} | {r['krylov']} | {r['factorisations']} "
+            f"| {r['residual']:.1e} | {r['inventory']:.1e} | {r['sum']:.1e} | {r['peak']:.0f} "
+            f"| {r['peak'] - r['baseline']:.0f} |"
         )
-    counts = np.array(CLASS_COUNTS, dtype=float)
-    exponent = float(np.polyfit(np.log(counts), np.log(walls), 1)[0])
-    upper = float(np.polyfit(np.log(counts[2:]), np.log(walls[2:]), 1)[0])
-    sixteen = walls[CLASS_COUNTS.index(16)]
-    print(f"growth exponent of wall time with N: {exponent:.2f} (2–32), {upper:.2f} (8–32); 16 classes {sixteen:.1f} s")
     lines += [
         "",
-        f"Wall time grows like N^{exponent:.2f} over 2–32 classes (N^{upper:.2f} over 8–32). The linear algebra is",
-        "per class: each factorisation of the preconditioner is one sparse LU per class, and the numbers of",
-        "Newton steps, GMRES iterations and factorisations hardly change with N; the coupling of the classes",
-        "is applied matrix-free through two scalars per face, so the operation counts are linear in N. The excess",
-        "over linear was not profiled in detail; the arrays of N × faces values (Jacobian product, Krylov basis)",
-        "outgrow the caches as N grows. "
-        f"16 classes: {sixteen:.1f} s (target ≤ {TARGET_SECONDS:.0f} s).",
+        f"16 classes with OpenBLAS's default threads (load {threaded['load']:.2f}): {threaded['wall']:.1f} s wall, "
+        f"{threaded['cpu']:.1f} s CPU.",
+        "",
+        "Where the time goes (s; linear solves include the preconditioner solves and the Jacobian products):",
+        "",
+        "| classes | exchange evaluations | Jacobian products | factorisations | preconditioner solves | linear solves | wall |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        t = r["timings"]
+        lines.append(
+            f"| {r['classes']} | {t['exchange']:.1f} | {t['jacobian']:.1f} | {t['factorisation']:.1f} "
+            f"| {t['preconditioner_solves']:.1f} | {t['linear_solves']:.1f} | {r['wall']:.1f} |"
+        )
+    verdicts = []
+    for r in rows:
+        target = TARGET_SECONDS.get(r["classes"])
+        if target is not None:
+            verdict = "met" if r["wall"] <= target else "missed"
+            verdicts.append(f"{r['classes']} classes {r['wall']:.1f} s wall, {r['cpu']:.1f} s CPU ({verdict}, ≤ {target:.0f} s)")
+    big = rows[-1]
+    verdicts.append(f"peak memory at {big['classes']} classes {big['peak']:.0f} MB ({'met' if big['peak'] <= TARGET_PEAK_MB else 'missed'}, ≤ {TARGET_PEAK_MB:.0f} MB)")
+    lines += [
+        "",
+        f"Wall time grows like N^{exponent:.2f} over 4–256 classes (N^{upper:.2f} over 16–256). Targets of issue 14: "
+        + "; ".join(verdicts)
+        + ". Timings on these shared cores scale with the load: a load of 2 or more on 2 cores leaves this",
+        "process about one core or less; the CPU time is what the solve costs on a core of its own.",
     ]
     return "\n".join(lines) + "\n"
 
 
 def main() -> None:
+    if sys.argv[1:2] == ["--case"]:
+        print(json.dumps(steady_case(int(sys.argv[2]))))
+        return
     from popbal.io.atomic import write_text_atomic
 
     write_text_atomic(RESULTS / "mixture_convergence.md", convergence_report())

@@ -1,10 +1,10 @@
 """Steady mixtures on the default field: maps of the mean size and of each class.
 
 Run: ``python validation/mixture_maps.py`` (about half a minute on 2 cores); writes
-``validation/results/mixture_bidisperse_{mean_size,classes}.png`` (a 50:50 mixture of
-sizes 1 and 2) and ``mixture_lognormal_{mean_size,classes}.png`` (a log-normal
-distribution, median 1, σ = 0.3 of ln s, cut into 8 classes), and prints the
-solver diagnostics of both.
+``validation/results/mixture_bidisperse_{mean_size,d10_d50_d90,classes}.png`` (a 50:50
+mixture of sizes 1 and 2) and ``mixture_lognormal_{mean_size,d10_d50_d90,classes}.png``
+(a log-normal distribution, median 1, σ = 0.3 of ln s, cut into 8 classes), with the
+default model, and prints the solver diagnostics of both.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ import numpy as np  # noqa: E402
 
 import popbal  # noqa: E402
 from popbal.mixture import size_classes, steady_mixture  # noqa: E402
-from popbal.mixture.maps import plot_class_fractions, plot_mean_sizes  # noqa: E402
+from popbal.mixture.maps import plot_class_fractions, plot_mean_sizes, plot_size_quantiles  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / "results"
 CASES = {
@@ -42,6 +42,7 @@ def main() -> None:
         )
         for path in (
             plot_mean_sizes(RESULTS / f"mixture_{name}_mean_size.png", state, title),
+            plot_size_quantiles(RESULTS / f"mixture_{name}_d10_d50_d90.png", state, title),
             plot_class_fractions(RESULTS / f"mixture_{name}_classes.png", state, title),
         ):
             print(f"  wrote {path}")

@@ -1,14 +1,22 @@
 """Polydisperse mixtures: volume fractions φ(x, z, s) of N size classes (MODEL.md §4).
 
-Size classes (:mod:`~popbal.mixture.size_classes`) → pairwise-exchange fluxes
-(:mod:`~popbal.mixture.exchange`) → Newton with pseudo-transient continuation
-(:mod:`~popbal.mixture.newton`, :mod:`~popbal.mixture.steady`), implicit time
-stepping (:mod:`~popbal.mixture.transient`) and the py-pde equation
-(:mod:`~popbal.mixture.pypde`) → outputs (:mod:`~popbal.mixture.outputs`).
+Size classes, from explicit sizes, log-normal or uniform distributions or a
+measured sieve curve (:mod:`~popbal.mixture.size_classes`) → pairwise-exchange
+fluxes for every closure (:mod:`~popbal.mixture.exchange`, compiled face loops in
+:mod:`~popbal.mixture.kernels`) → Newton with pseudo-transient continuation
+(:mod:`~popbal.mixture.newton`, :mod:`~popbal.mixture.linear`,
+:mod:`~popbal.mixture.krylov`, :mod:`~popbal.mixture.steady`), implicit time
+stepping (:mod:`~popbal.mixture.transient`), checkpoints and restarts
+(:mod:`~popbal.mixture.checkpoint`) and the py-pde equation
+(:mod:`~popbal.mixture.pypde`) → the local size distribution and its d10/d50/d90
+(:mod:`~popbal.mixture.distribution`) and outputs (:mod:`~popbal.mixture.outputs`).
+Exact zero-flux column states for tests: :mod:`~popbal.mixture.column`.
 """
 
+from popbal.mixture.checkpoint import CheckpointMismatch
+from popbal.mixture.distribution import LocalDistribution
 from popbal.mixture.exchange import DIFFUSION_OPTIONS, MixtureExchange
-from popbal.mixture.newton import ConvergenceError
+from popbal.mixture.newton import ConvergenceError, NewtonProgress
 from popbal.mixture.pypde import MixturePDE
 from popbal.mixture.results import MixtureComposition, MixtureEvolution, MixtureParameters, MixtureState
 from popbal.mixture.size_classes import SizeClasses, harmonic_mean_size, mean_size, size_classes
@@ -17,13 +25,16 @@ from popbal.mixture.transient import evolve_mixture
 
 __all__ = [
     "DIFFUSION_OPTIONS",
+    "CheckpointMismatch",
     "ConvergenceError",
+    "LocalDistribution",
     "MixtureComposition",
     "MixtureEvolution",
     "MixtureExchange",
     "MixturePDE",
     "MixtureParameters",
     "MixtureState",
+    "NewtonProgress",
     "SizeClasses",
     "evolve_mixture",
     "harmonic_mean_size",

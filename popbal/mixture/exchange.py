@@ -47,6 +47,7 @@ cell's own μ. The face loops are compiled (:mod:`popbal.mixture.kernels`).
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from typing import Literal, get_args
 
@@ -156,6 +157,8 @@ class MixtureExchange:
         self.params = params
         self.coefficient = float(params.segregation.coefficient(params.c))
         self.total_lower, self.total_upper = geometry.volume_flux_weights(params.tau)
+        #: Wall time (s) spent in :meth:`evaluate` and :meth:`jacobian_product`.
+        self.timings = {"exchange": 0.0, "jacobian": 0.0}
 
     @property
     def n_classes(self) -> int:
@@ -177,6 +180,7 @@ class MixtureExchange:
         FloatingPointError
             If the common drift of some face does not converge.
         """
+        start = time.perf_counter()
         g = self.geometry
         phi = np.ascontiguousarray(phi, dtype=float)
         mu = self.inverse_sizes @ phi
@@ -208,14 +212,17 @@ class MixtureExchange:
         )  # fmt: skip
         if failed:
             raise FloatingPointError(f"the common drift did not converge on {failed} faces")
+        self.timings["exchange"] += time.perf_counter() - start
         return ExchangeState(phi, drift, a, b, flux_drift, mu_lower, mu_upper, balance, residual, gross)
 
     def jacobian_product(self, state: ExchangeState, x: np.ndarray) -> np.ndarray:
         """``(∂ residual / ∂ φ) x`` for x of shape (N, n_cells), m²/s per unit fraction."""
+        start = time.perf_counter()
         g = self.geometry
         out = np.empty_like(x)
         jacobian_product(
             np.ascontiguousarray(x), g.lower, g.upper, g.length, self.inverse_sizes, self.total_lower,
             self.total_upper, state.a, state.b, state.flux_drift, state.mu_lower, state.mu_upper, state.balance, out,
         )  # fmt: skip
+        self.timings["jacobian"] += time.perf_counter() - start
         return out

@@ -30,6 +30,8 @@ whatever the GMRES tolerance.
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import scipy.sparse as sp
 
@@ -146,6 +148,8 @@ class ClassPreconditioner:
         volume = matrices.geometry.volume
         self.inverse_step = float(inverse_step)
         self.groups = groups
+        #: Wall time (s) spent in :meth:`apply`.
+        self.solve_time = 0.0
         self._solvers = [
             BorderedClassSolver(
                 matrices.matrix(state, group, self.inverse_step),
@@ -158,12 +162,14 @@ class ClassPreconditioner:
 
     def apply(self, cells: np.ndarray, inventories: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``P⁻¹ (cells, inventories)`` for cells (N, n_cells) and inventories (N,)."""
+        start = time.perf_counter()
         out = np.empty_like(cells)
         multipliers = np.empty_like(inventories)
         for group, solver in zip(self.groups, self._solvers):
             x, m = solver.solve(cells[group].T, inventories[group])
             out[group] = x.T
             multipliers[group] = m
+        self.solve_time += time.perf_counter() - start
         return out, multipliers
 
 

@@ -8,10 +8,13 @@ Newton step of the implicit-Euler equations with pseudo-time step Δt,
     \Bigl(\frac{V}{\Delta t} + J\Bigr)\,\delta = -\mathrm{residual}(\phi)
 
 bordered by the inventory constraints (:mod:`popbal.mixture.linear`), and grows
-Δt by the ratio of successive residuals (switched evolution relaxation), so
-that the iteration starts as time stepping and ends as Newton's method
-(quadratic convergence), followed by up to two plain Newton steps that take
-the residual to round-off. A step that would make a fraction
+Δt by the square of the ratio of successive residuals (switched evolution
+relaxation, :func:`step_growth`), so that the iteration starts as time stepping
+and ends as Newton's method (quadratic convergence), followed by up to two plain
+Newton steps that take the residual to round-off. Each linear system is solved
+inexactly, to a tolerance ten times the relative residual (at most 0.1,
+:func:`forcing_term`): tight where Newton converges quadratically, loose while
+the pseudo-time step still limits the progress. A step that would make a fraction
 negative is shortened to 90 % of the largest admissible step if that is at least
 :data:`MIN_STEP_FRACTION`, otherwise Δt is cut by four and the step is retried:
 nothing is ever clipped or renormalised.
@@ -136,6 +139,7 @@ class MixtureNewton:
         self._factorisers = [OrderedLU() for _ in self.groups]
         self._preconditioner: ClassPreconditioner | None = None
         self.workspace = KrylovWorkspace(KRYLOV_RESTART)
+        self._timings = {"factorisation": 0.0, "preconditioner_solves": 0.0, "linear_solves": 0.0}
         self._last_iterations = 0
         self.factorisations = 0
 
@@ -143,11 +147,22 @@ class MixtureNewton:
         """``I_k(φ) − I_k^target`` per class, m²."""
         return phi @ self.exchange.geometry.volume - self.inventories
 
+    @property
+    def timings(self) -> dict[str, float]:
+        """Wall time (s) by part: exchange evaluations, Jacobian products, factorisations, preconditioner
+        solves and whole linear solves (GMRES with everything it calls)."""
+        solves = self._timings["preconditioner_solves"] + (self._preconditioner.solve_time if self._preconditioner else 0.0)
+        return {**self.exchange.timings, **self._timings, "preconditioner_solves": solves}
+
     def _refactorise(self, state: ExchangeState, inverse_step: float) -> ClassPreconditioner:
+        start = time.perf_counter()
+        if self._preconditioner is not None:
+            self._timings["preconditioner_solves"] += self._preconditioner.solve_time
         self._preconditioner = ClassPreconditioner(
             self._matrices, state, inverse_step, self._factorisers, self.groups
         )
         self.factorisations += 1
+        self._timings["factorisation"] += time.perf_counter() - start
         return self._preconditioner
 
     def _reusable(self) -> ClassPreconditioner | None:
@@ -164,6 +179,7 @@ class MixtureNewton:
         the multiplier term ``−λ V``. If a reused preconditioner lets GMRES fail,
         it is refactorised and the solve repeated.
         """
+        start = time.perf_counter()
         excess = -self.inventory_excess(state.phi)
         reused = self._reusable()
         system = NewtonSystem(
@@ -176,6 +192,7 @@ class MixtureNewton:
             delta, multipliers, report = system.solve(-equations, excess, rtol, MAX_KRYLOV_ITERATIONS)
             total += report.iterations
         self._last_iterations = report.iterations
+        self._timings["linear_solves"] += time.perf_counter() - start
         return delta, multipliers, total
 
 

@@ -161,6 +161,7 @@ def steady_mixture(
             "factorisations": newton.factorisations,
             "wall_time": report.wall_time,
             "resumed_from_step": resumed_from,
+            "timings": newton.timings,
             "history": report.history,
         },
     )
