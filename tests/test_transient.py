@@ -17,7 +17,7 @@ def small_field():
 
 def test_implicit_run_from_uniform_start_reaches_steady_state(small_field) -> None:
     steady = steady_intruder(small_field, 3.4, resolution="field", scheme="exponential_fitting", estimate_error=False).density
-    run = evolve_intruder(small_field, 3.4, t_end=600.0, dt=1.0, n_snapshots=7)
+    run = evolve_intruder(small_field, 3.4, t_end=600.0, dt=1.0, n_snapshots=7, scheme="exponential_fitting")
     distances = np.array([l1_distance(small_field.grid, d, steady) for d in run.densities])
     assert distances[0] > 0.5  # the uniform start is far from the attractor
     assert np.all(np.diff(distances[distances > 1e-12]) < 0)
@@ -64,8 +64,8 @@ def test_pypde_path_agrees_with_implicit_path(small_field) -> None:
         eq.initial_state(), t_range=t_end, dt=dt / 4, solver="euler", tracker=[storage.tracker(interrupts=5.0)],
         backend="numba",
     )
-    coarse = evolve_intruder(small_field, 3.4, t_end, dt=dt, n_snapshots=2).density
-    fine = evolve_intruder(small_field, 3.4, t_end, dt=dt / 2, n_snapshots=2).density
+    coarse = evolve_intruder(small_field, 3.4, t_end, dt=dt, n_snapshots=2, scheme="exponential_fitting").density
+    fine = evolve_intruder(small_field, 3.4, t_end, dt=dt / 2, n_snapshots=2, scheme="exponential_fitting").density
     grid = small_field.grid
     error_estimate = 2.0 * l1_distance(grid, coarse, fine)
     assert l1_distance(grid, fine, final.data) < error_estimate
@@ -82,3 +82,26 @@ def test_pypde_path_needs_uniform_grid() -> None:
     field = KinematicField.from_stream_function(grid, np.zeros((3, 3)), p, 0 * p, p)
     with pytest.raises(ValueError, match="needs a uniform grid"):
         IntruderPDE(field, 2.0)
+
+
+def test_corrected_transient_conserves_stays_positive_and_reaches_the_corrected_steady_state(small_field) -> None:
+    """The capped correction, refreshed as the density moves: the long-time limit is the steady
+    state of the corrected scheme on the same grid, and every step conserves to round-off."""
+    steady = steady_intruder(small_field, 3.4, resolution="field", scheme="corrected", estimate_error=False).density
+    run = evolve_intruder(small_field, 3.4, t_end=3000.0, dt=5.0, n_snapshots=4)
+    assert run.info["scheme"] == "corrected" and run.info["factorizations"] > 1
+    assert run.mass_error < 1e-12 and run.densities.min() >= 0.0
+    assert l1_distance(small_field.grid, run.density, steady) < 2e-3
+    sg = steady_intruder(small_field, 3.4, resolution="field", scheme="exponential_fitting", estimate_error=False).density
+    assert l1_distance(small_field.grid, sg, steady) > 0.1  # the two schemes differ: the test can tell them apart
+
+
+def test_refined_transient_is_remapped_onto_the_field(small_field) -> None:
+    run = evolve_intruder(small_field, 2.1, t_end=2.0, dt=0.5, refinement=2, n_snapshots=2)
+    assert run.info["solution_shape"] == [124, 24]
+    assert run.densities.shape == (2,) + small_field.shape
+    assert small_field.grid.integrate(run.density) == pytest.approx(1.0, abs=1e-12)
+    with pytest.raises(ValueError, match="refinement must be an integer ≥ 1"):
+        evolve_intruder(small_field, 2.1, t_end=1.0, refinement=0)
+    with pytest.raises(ValueError, match="unknown scheme 'upwind'"):
+        evolve_intruder(small_field, 2.1, t_end=1.0, scheme="upwind")

@@ -5,7 +5,9 @@ widths (std x, std z) and of the centroid against a reference, and the wall
 time, for: exponential fitting on uniform grids (the old default), the corrected
 second-order scheme on the same uniform grids, and the adaptive default
 ``steady_intruder(field, s)`` on the 124 × 25 and 248 × 50 fields. The reference is
-the adaptive solve at accuracy 3e-3; its own error estimate is printed with it.
+the adaptive solve at accuracy 3e-3 from the analytic field on 496 × 100 cells (data
+twice as fine as the default's, so that the kinematics rebuilt from the data do not
+share the default's reconstruction error); its own error estimate is printed with it.
 
     python validation/bench_accuracy.py      # ~10 min on 2 cores
 
@@ -26,6 +28,7 @@ from popbal.solvers.accuracy import density_moments
 RESULTS = Path(__file__).resolve().parent / "results"
 SIZES = (4.9, 2.1)
 UNIFORM = ((124, 25), (248, 50), (496, 100), (992, 200))
+REFERENCE_DATA = (496, 100)
 
 
 def moments_mm(result: popbal.IntruderDensity) -> np.ndarray:
@@ -42,11 +45,11 @@ def main() -> None:
     rows, points = [], {}
     load = os.getloadavg()[0]
     for size in SIZES:
-        reference, ref_time = timed(popbal.steady_intruder, popbal.default_field(), size, accuracy=3e-3)
+        reference, ref_time = timed(popbal.steady_intruder, popbal.perpetual_avalanche(REFERENCE_DATA), size, accuracy=3e-3)
         ref = moments_mm(reference)
         est = reference.error_estimate
         rows.append(
-            f"| {size} | reference (adaptive, accuracy 3e-3) | {reference.grids[0].shape} | {ref_time:.1f} | "
+            f"| {size} | reference (adaptive, accuracy 3e-3, 496 × 100 data) | {reference.grids[0].shape} | {ref_time:.1f} | "
             f"{ref[0]:.2f}, {ref[1]:.2f} | {ref[2]:.2f}, {ref[3]:.3f} | est. {100 * est.relative_std_x:.2f} %, {100 * est.relative_std_z:.2f} % |"
         )
         for label, kwargs in (

@@ -153,7 +153,8 @@ class Eulerian:
         key = ("transient", shape, size, closure, tau, dt)
         if key not in self._cache:
             run = popbal.evolve_intruder(
-                self.fields[shape], size, T_SHORT, dt=dt, tau=tau, closure=closure, n_snapshots=2, segregation=SEGREGATION
+                self.fields[shape], size, T_SHORT, dt=dt, tau=tau, closure=closure, n_snapshots=2, segregation=SEGREGATION,
+                scheme="exponential_fitting",
             )
             self._cache[key] = run.density
         return self._cache[key]

@@ -17,7 +17,7 @@ from popbal.commands.common import (
 from popbal.io.intruder_outputs import write_intruder_outputs
 from popbal.io.run_folder import run_folder
 from popbal.operator.transport import IntruderTransport
-from popbal.solvers.transient import DEFAULT_TIME_STEP, evolve_intruder
+from popbal.solvers.transient import DEFAULT_TIME_STEP, TRANSIENT_SCHEMES, evolve_intruder
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -27,6 +27,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_ratio_argument(parser)
     add_field_arguments(parser)
     add_model_arguments(parser)
+    parser.add_argument(
+        "--scheme", choices=TRANSIENT_SCHEMES, default="corrected",
+        help="face scheme: corrected (second order, non-negative; default) or exponential_fitting (first order, faster)",
+    )
+    parser.add_argument(
+        "--refinement", type=int, default=1, help="solution cells per field cell along each axis (default %(default)s)"
+    )
     parser.add_argument("--out", type=Path, default=Path("popbal-evolve"), help="output directory (default %(default)s)")
     parser.set_defaults(run=run, task="evolve")
 
@@ -38,14 +45,15 @@ def run(args: argparse.Namespace) -> int:
         runs = [
             evolve_intruder(
                 field, ratio, args.t_end, dt=args.dt, c=args.c, tau=args.tau, closure=args.closure,
-                segregation=segregation_closure(args.segregation), progress=True
+                segregation=segregation_closure(args.segregation), scheme=args.scheme, refinement=args.refinement,
+                progress=True,
             )
             for ratio in args.ratio
         ]
         # the step actually used: t_end split into whole steps no longer than --dt
         configuration = {
             "command": "evolve", "t_end": args.t_end, "dt": runs[0].info["dt"], "dt_requested": args.dt,
-            "size_ratios": list(args.ratio),
+            "size_ratios": list(args.ratio), "scheme": args.scheme, "refinement": args.refinement,
         }
         summary = write_intruder_outputs(
             folder.path,

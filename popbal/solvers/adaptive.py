@@ -52,8 +52,9 @@ FAR_FRACTION = 1e-4
 REDESIGN_GROWTH = 1.5
 #: Fewest cells (x, z) of the pilot solve: coarser data grids are subdivided for it.
 PILOT_SHAPE = (64, 32)
-#: Picard steps of the pilot solve, which only has to locate the probability.
-PILOT_PICARD_STEPS = 8
+#: Picard steps of the pilot solve, which only has to locate the probability (3 and 8 steps give the
+#: same converged moments to 1e-4 on the default field, at 60 % of the cost).
+PILOT_PICARD_STEPS = 3
 #: The Picard iterations of the coarse and fine solves stop at an L1 change of ``accuracy`` times this:
 #: a change of 1e-3 moves the moments by ~1e-4 of themselves, far below the accuracy asked for.
 PICARD_TOLERANCE_PER_ACCURACY = 0.05

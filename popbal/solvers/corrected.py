@@ -99,6 +99,54 @@ class CorrectedSolve:
     generator: object
 
 
+class CappedCorrection:
+    """The capped central correction of exponential fitting, as donor-cell rates of a positive generator.
+
+    Parameters
+    ----------
+    low : TransferRates
+        Rates of a positive scheme (exponential fitting), 1/s.
+    high : TransferRates
+        Rates of the high-order scheme on the same faces (may be negative), 1/s.
+    active : ndarray of int
+        Flat indices of the active cells.
+    cap : float
+        Cap of the correction flow, multiple of the low-order gross flow (> 0).
+    """
+
+    def __init__(self, low: TransferRates, high: TransferRates, active: np.ndarray, cap: float = CORRECTION_CAP) -> None:
+        self.low, self.active = low, active
+        position = np.full(low.n_cells, -1)
+        position[active] = np.arange(active.size)
+        self._lower, self._upper = position[low.lower], position[low.upper]
+        self._extra_forward = high.forward - low.forward
+        self._extra_backward = high.backward - low.backward
+        self._total_rate = low.forward + low.backward
+        self.cap = cap
+
+    def rates(self, mass: np.ndarray) -> tuple[TransferRates, float]:
+        """Exponentially fitted plus correction rates (all ≥ 0, 1/s) at cell probabilities ``mass`` (active cells).
+
+        Returns the rates and the fraction of faces where the cap is more than half used.
+        """
+        tiny = np.finfo(float).tiny
+        m_lower, m_upper = mass[self._lower], mass[self._upper]
+        correction = self._extra_forward * m_lower - self._extra_backward * m_upper
+        # the donor is the cell the correction flows out of; its extra rate is at most cap · total_rate
+        limit = self.cap * self._total_rate * np.where(correction > 0, m_lower, m_upper)
+        saturated = float(np.mean(np.abs(correction) > 0.5 * limit)) if correction.size else 0.0
+        correction = limit * np.tanh(np.divide(correction, limit, out=np.zeros_like(limit), where=limit > 0))
+        low = self.low
+        forward = low.forward + np.where(correction > 0, correction / np.maximum(m_lower, tiny), 0.0)
+        backward = low.backward + np.where(correction < 0, -correction / np.maximum(m_upper, tiny), 0.0)
+        return TransferRates(low.lower, low.upper, forward, backward, low.n_cells), saturated
+
+    def generator(self, mass: np.ndarray) -> tuple[sp.csc_matrix, float]:
+        """The positive generator on the active cells at ``mass``, and the capped fraction."""
+        rates, saturated = self.rates(mass)
+        return rates.generator(self.active), saturated
+
+
 def corrected_stationary_distribution(
     low: TransferRates,
     high: TransferRates,
@@ -139,29 +187,12 @@ def corrected_stationary_distribution(
     CorrectedSolve
     """
     lu = lu or make_factorizer()
-    position = np.full(low.n_cells, -1)
-    position[active] = np.arange(active.size)
-    lower, upper = position[low.lower], position[low.upper]
-    extra_forward = high.forward - low.forward
-    extra_backward = high.backward - low.backward
-    total_rate = low.forward + low.backward
+    correction = CappedCorrection(low, high, active, cap)
     if initial is None:
         mass = stationary_distribution(low.generator(active), lu)
     else:
         mass = np.asarray(initial, dtype=float) / np.sum(initial)
     tiny = np.finfo(float).tiny
-
-    def effective_generator(m: np.ndarray) -> tuple[sp.csc_matrix, float]:
-        m_lower, m_upper = m[lower], m[upper]
-        correction = extra_forward * m_lower - extra_backward * m_upper
-        # the donor is the cell the correction flows out of; its extra rate is at most cap · total_rate
-        limit = cap * total_rate * np.where(correction > 0, m_lower, m_upper)
-        saturated = float(np.mean(np.abs(correction) > 0.5 * limit)) if correction.size else 0.0
-        correction = limit * np.tanh(np.divide(correction, limit, out=np.zeros_like(limit), where=limit > 0))
-        forward = low.forward + np.where(correction > 0, correction / np.maximum(m_lower, tiny), 0.0)
-        backward = low.backward + np.where(correction < 0, -correction / np.maximum(m_upper, tiny), 0.0)
-        generator = TransferRates(low.lower, low.upper, forward, backward, low.n_cells).generator(active)
-        return generator, saturated
 
     # Picard steps solve their M-matrix system by GMRES preconditioned with the factors of an
     # earlier step (refactorised when GMRES stalls); the returned mass is an exact LU solve.
@@ -170,7 +201,7 @@ def corrected_stationary_distribution(
 
     def picard_map(m: np.ndarray) -> tuple[np.ndarray, sp.csc_matrix, float]:
         nonlocal factors, guess
-        generator, saturated = effective_generator(m)
+        generator, saturated = correction.generator(m)
         if generator.shape[0] == 1:
             return np.ones(1), generator, saturated
         reduced, rhs, keep = reduced_system(generator, pin)
