@@ -1,6 +1,6 @@
 """Cost against accuracy of the steady density at the paper's parameters (c = 22 1/s, τ = 1 ms).
 
-For s/s̄ = 4.9 (and 2.1) on the analytic perpetual avalanche, the error of the
+For the paper's five sizes on the analytic perpetual avalanche, the error of the
 widths (std x, std z) and of the centroid against a reference, and the wall
 time, for: exponential fitting on uniform grids (the old default), the corrected
 second-order scheme on the same uniform grids, and the adaptive default
@@ -9,7 +9,7 @@ the adaptive solve at accuracy 3e-3 from the analytic field on 496 × 100 cells 
 twice as fine as the default's, so that the kinematics rebuilt from the data do not
 share the default's reconstruction error); its own error estimate is printed with it.
 
-    python validation/bench_accuracy.py      # ~10 min on 2 cores
+    python validation/bench_accuracy.py      # ~6 min on 2 cores
 
 writes ``validation/results/bench_accuracy.md`` and ``bench_accuracy.png``.
 """
@@ -26,7 +26,7 @@ import popbal
 from popbal.solvers.accuracy import density_moments
 
 RESULTS = Path(__file__).resolve().parent / "results"
-SIZES = (4.9, 2.1)
+SIZES = (4.9, 3.4, 2.1, 1.6, 1.2)
 UNIFORM = ((124, 25), (248, 50), (496, 100), (992, 200))
 REFERENCE_DATA = (496, 100)
 
@@ -90,10 +90,24 @@ def main() -> None:
         "| s/s̄ | method | solution grid | wall time (s) | centroid x, z (mm) | std x, z (mm) | width error x, z |",
         "|---|---|---|---|---|---|---|",
     ]
+    orders = [
+        "",
+        "Observed order of the width error on the uniform grids (log2 of the ratio of successive errors, "
+        "halving h; the last pair is dropped where the error is below 0.1 %, at the reference's own accuracy):",
+        "",
+        "| s/s̄ | method | orders |",
+        "|---|---|---|",
+    ]
+    for (size, label), values in points.items():
+        if label == "adaptive default":
+            continue
+        errors = np.array([e for _, e in values])
+        kept = [float(np.log2(a / b)) for a, b in zip(errors[:-1], errors[1:]) if b > 1e-3]
+        orders.append(f"| {size} | {label} | {', '.join(f'{o:.2f}' for o in kept) or '—'} |")
     RESULTS.mkdir(exist_ok=True)
-    (RESULTS / "bench_accuracy.md").write_text("\n".join(header + rows) + "\n")
+    (RESULTS / "bench_accuracy.md").write_text("\n".join(header + rows + orders) + "\n")
     plot(points)
-    print("\n".join(header + rows))
+    print("\n".join(header + rows + orders))
 
 
 def plot(points: dict) -> None:
@@ -102,7 +116,7 @@ def plot(points: dict) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, len(SIZES), figsize=(5 * len(SIZES), 4), squeeze=False)
+    fig, axes = plt.subplots(1, len(SIZES), figsize=(4 * len(SIZES), 4), squeeze=False)
     for ax, size in zip(axes[0], SIZES):
         for (s, label), values in points.items():
             if s == size:
