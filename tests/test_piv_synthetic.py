@@ -105,3 +105,13 @@ def test_min_samples_must_allow_a_variance(tmp_path) -> None:
         field_from_piv(tmp_path, "npz", min_samples=1)
     with pytest.raises(ValueError, match="no cell has 50 valid samples .* most any cell has is 3"):
         field_from_piv(tmp_path, "npz", transform=truth.transform, min_samples=50)
+
+
+def test_a_solid_fraction_passes_through_and_a_wrong_shape_is_named(tmp_path) -> None:
+    truth = write_synthetic_piv(tmp_path, 30, "npz", rng=3, surface_heights=(1.0, 1.0))
+    field, _ = field_from_piv(tmp_path, "npz", transform=truth.transform, min_samples=20)
+    solid = np.full(field.shape, 0.8)
+    with_solid, _ = field_from_piv(tmp_path, "npz", transform=truth.transform, min_samples=20, solid_fraction=solid)
+    assert np.all(with_solid.solid_fraction[with_solid.mask] == 0.8)
+    with pytest.raises(ValueError, match="solid_fraction must have shape"):
+        field_from_piv(tmp_path, "npz", transform=truth.transform, min_samples=20, solid_fraction=np.ones((2, 2)))

@@ -71,6 +71,7 @@ def field_from_piv(
     metadata: Mapping[str, Any] | None = None,
     progress: bool = False,
     projection_threshold: float = DEFAULT_PROJECTION_THRESHOLD,
+    solid_fraction: ArrayLike | None = None,
 ) -> tuple[KinematicField, PIVReport]:
     """Kinematic field from a time series of PIV vector fields, reduced streaming.
 
@@ -108,6 +109,11 @@ def field_from_piv(
         Relative RMS change of the velocity by the projection above which a
         :class:`~popbal.fields.projection.ProjectionWarning` names the cells
         changed most (default 5 %; see :meth:`KinematicField.from_arrays`).
+    solid_fraction : array_like, shape (nx, nz), optional
+        Fraction of each cell covered by grains, in (0, 1] in the bed (e.g. from the
+        images' grey levels), on the cells of the binned grid (give ``x_edges`` and
+        ``z_edges`` to fix them); needed by
+        :class:`~popbal.closures.DensityWeightedSegregation`.
 
     Returns
     -------
@@ -169,6 +175,7 @@ def field_from_piv(
         mask,
         metadata=piv_metadata,
         projection_threshold=projection_threshold,
+        solid_fraction=solid_fraction,
     )
     report = PIVReport(
         x_edges=reduction.x_edges,
