@@ -216,7 +216,7 @@ def scaling_report() -> str:
         "gives the 1-min load when it started). OpenBLAS threads: 1, except where noted.",
         "Default field 248 × 50 (12 400 cells), log-normal classes (median 1, σ = 0.3 of ln s, truncated at ±3σ),",
         "default c, τ, closures (fick, harmonic scaling, `DEFAULT_SEGREGATION`), well-mixed start, pseudo-transient",
-        "Newton with GMRES and the class-block LU preconditioner (classes within 0.225 in ln s share a factorisation).",
+        "Newton with GMRES and the class-block LU preconditioner (classes within 0.45 in ln s share a factorisation).",
         "Peak RSS is that of a fresh process; the baseline is the interpreter, the imports and the field.",
         "",
         "| classes | unknowns | load | wall (s) | CPU (s) | target (s) | Newton steps | GMRES iterations "

@@ -10,9 +10,9 @@ Newton step of the implicit-Euler equations with pseudo-time step Δt,
 bordered by the inventory constraints (:mod:`popbal.mixture.linear`), and grows
 Δt by the square of the ratio of successive residuals (switched evolution
 relaxation, :func:`step_growth`), so that the iteration starts as time stepping
-and ends as Newton's method (quadratic convergence), followed by up to two plain
-Newton steps that take the residual to round-off. Each linear system is solved
-inexactly, to a tolerance ten times the relative residual (at most 0.1,
+and ends as Newton's method (quadratic convergence), followed by a plain
+Newton step that takes the residual to round-off. Each linear system is solved
+inexactly, to a relative tolerance equal to the relative residual (at most 0.01,
 :func:`forcing_term`): tight where Newton converges quadratically, loose while
 the pseudo-time step still limits the progress. A step that would make a fraction
 negative is shortened to 90 % of the largest admissible step if that is at least
@@ -41,18 +41,18 @@ STEP_GROWTH = (1.0, 10.0)
 #: Exponent p of the switched-evolution-relaxation growth ``(r_old/r_new)^p``.
 STEP_GROWTH_EXPONENT = 2.0
 #: Bounds of the GMRES tolerance, and its ratio to the relative residual.
-FORCING = (1e-11, 1e-1)
-FORCING_FACTOR = 10.0
+FORCING = (1e-11, 1e-2)
+FORCING_FACTOR = 1.0
 #: Pseudo-time steps above this (s) are treated as infinite: pure Newton steps.
 INFINITE_STEP = 1e12
 #: Newton steps at Δt = ∞ after the tolerance is met, to bring the residual to round-off.
-POLISH_STEPS = 2
-#: GMRES tolerance of the polishing steps.
-POLISH_RTOL = 1e-12
+POLISH_STEPS = 1
+#: GMRES tolerance of the polishing steps: relative to a residual already near 1e-14, this reaches round-off.
+POLISH_RTOL = 1e-4
 #: Largest number of GMRES iterations per Newton step.
 MAX_KRYLOV_ITERATIONS = 400
 #: Classes whose sizes span at most this in ln s share one factorised own-class operator in the preconditioner.
-PRECONDITIONER_WIDTH = 0.225
+PRECONDITIONER_WIDTH = 0.45
 #: A reused preconditioner is refactorised once GMRES needs more iterations than this.
 REFACTOR_ITERATIONS = 30
 
@@ -285,7 +285,8 @@ def _polish(
 
     Near round-off the residual no longer measures the error in the direction
     ``Σ_k φ_k`` (a slowly mixing bulk tracer), so the iteration is carried one
-    or two quadratic steps past the tolerance.
+    quadratic step past the tolerance (on the default field with 16 classes it
+    takes max |Σφ − 1| from 1e-13 to 8e-15 and changes φ by 4e-12).
     """
     volume = newton.exchange.geometry.volume
     for _ in range(POLISH_STEPS):
