@@ -7,6 +7,7 @@ import pytest
 from analytic import LOWER, observed_order, rotating_cell_field
 
 from popbal import KinematicField, RectilinearGrid, default_field, perpetual_avalanche, steady_intruder
+from popbal.fields.perpetual_avalanche import SPECIFICATION_PRESSURE
 from popbal.statistics import l1_distance, peak_location
 
 C, TAU, RATIO = 22.0, 0.02, 2.0
@@ -98,17 +99,26 @@ def test_strongly_localised_densities_have_no_round_off_negatives(c: float, rati
     assert density.min() >= 0.0
 
 
-def test_default_density_is_converged_at_the_papers_parameters() -> None:
+@pytest.mark.parametrize(
+    "pressure, segregation, too_wide",
+    [({}, None, 1.4), (SPECIFICATION_PRESSURE, LOWER, 2.5)],
+    ids=["default", "MODEL.md-section-7-towards-lower"],
+)
+def test_default_density_is_converged_at_the_papers_parameters(pressure, segregation, too_wide) -> None:
     """c = 22 1/s, τ = 1 ms: the default call gives the same widths (within 3 %) and centroid
     (within 1 mm) from 124 × 25 and 248 × 50 data, and its error estimate says ≤ 2 %; the old
-    uniform-grid answer is far too wide (1.6× on the default field)."""
+    uniform-grid answer is far too wide (1.6× on the default field, 3.6× on MODEL.md §7's with
+    the sign of before issue 12, where issue 11's checks are kept)."""
     moments = []
     for shape in [(124, 25), (248, 50)]:
-        result = steady_intruder(perpetual_avalanche(shape), 4.9)
+        result = steady_intruder(perpetual_avalanche(shape, **pressure), 4.9, segregation=segregation)
         assert result.error_estimate.relative_width <= 0.02
         moments.append(result.moments().as_array())
     coarse, fine = moments
     assert np.all(np.abs(coarse[:2] - fine[:2]) < 1e-3)
     assert np.all(np.abs(coarse[2:] / fine[2:] - 1.0) < 0.03)
-    old = steady_intruder(perpetual_avalanche((248, 50)), 4.9, resolution="field", scheme="exponential_fitting", estimate_error=False)
-    assert old.moments().std_x > 1.4 * fine[2]
+    old = steady_intruder(
+        perpetual_avalanche((248, 50), **pressure), 4.9, resolution="field", scheme="exponential_fitting",
+        estimate_error=False, segregation=segregation,
+    )
+    assert old.moments().std_x > too_wide * fine[2]

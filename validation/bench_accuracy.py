@@ -12,10 +12,17 @@ share the default's reconstruction error); its own error estimate is printed wit
     python validation/bench_accuracy.py      # ~6 min on 2 cores
 
 writes ``validation/results/bench_accuracy.md`` and ``bench_accuracy.png``.
+
+    python validation/bench_accuracy.py --model specification
+
+runs the same on MODEL.md §7's field with large grains towards lower K (the
+defaults before issue 12, on which issue 11's checks are kept) and writes
+``bench_accuracy_specification.md`` / ``.png``.
 """
 
 from __future__ import annotations
 
+import argparse
 import os
 import time
 from pathlib import Path
@@ -23,12 +30,19 @@ from pathlib import Path
 import numpy as np
 
 import popbal
+from popbal.closures import KineticStressSegregation
+from popbal.fields.perpetual_avalanche import SPECIFICATION_PRESSURE
 from popbal.solvers.accuracy import density_moments
 
 RESULTS = Path(__file__).resolve().parent / "results"
 SIZES = (4.9, 3.4, 2.1, 1.6, 1.2)
 UNIFORM = ((124, 25), (248, 50), (496, 100), (992, 200))
 REFERENCE_DATA = (496, 100)
+#: The models: keyword arguments of the field and the segregation closure, and the results' suffix.
+MODELS = {
+    "default": ({}, KineticStressSegregation("higher"), ""),
+    "specification": (SPECIFICATION_PRESSURE, KineticStressSegregation("lower"), "_specification"),
+}
 
 
 def moments_mm(result: popbal.IntruderDensity) -> np.ndarray:
@@ -42,10 +56,21 @@ def timed(function, *args, **kwargs):
 
 
 def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--model", choices=tuple(MODELS), default="default")
+    model = parser.parse_args().model
+    pressure, segregation, suffix = MODELS[model]
+
+    def field_on(shape: tuple[int, int]) -> popbal.KinematicField:
+        return popbal.perpetual_avalanche(shape, **pressure)
+
+    def solve(field: popbal.KinematicField, size: float, **kwargs) -> tuple[popbal.IntruderDensity, float]:
+        return timed(popbal.steady_intruder, field, size, segregation=segregation, **kwargs)
+
     rows, points = [], {}
     load = os.getloadavg()[0]
     for size in SIZES:
-        reference, ref_time = timed(popbal.steady_intruder, popbal.perpetual_avalanche(REFERENCE_DATA), size, accuracy=3e-3)
+        reference, ref_time = solve(field_on(REFERENCE_DATA), size, accuracy=3e-3)
         ref = moments_mm(reference)
         est = reference.error_estimate
         rows.append(
@@ -59,8 +84,7 @@ def main() -> None:
             for shape in UNIFORM:
                 if label.startswith("corrected") and shape[0] > 496:
                     continue
-                field = popbal.perpetual_avalanche(shape)
-                result, elapsed = timed(popbal.steady_intruder, field, size, **kwargs)
+                result, elapsed = solve(field_on(shape), size, **kwargs)
                 m = moments_mm(result)
                 error = np.abs(m[2:] - ref[2:]) / ref[2:]
                 points.setdefault((size, label), []).append((elapsed, error.max()))
@@ -70,9 +94,9 @@ def main() -> None:
                 )
                 print(rows[-1], flush=True)
         for shape in ((124, 25), (248, 50)):
-            field = popbal.perpetual_avalanche(shape)
-            popbal.steady_intruder(field, size)  # warm (compilation, caches)
-            result, elapsed = timed(popbal.steady_intruder, field, size)
+            field = field_on(shape)
+            solve(field, size)  # warm (compilation, caches)
+            result, elapsed = solve(field, size)
             m = moments_mm(result)
             error = np.abs(m[2:] - ref[2:]) / ref[2:]
             points.setdefault((size, "adaptive default"), []).append((elapsed, error.max()))
@@ -82,9 +106,10 @@ def main() -> None:
             )
             print(rows[-1], flush=True)
     header = [
-        "# Cost against accuracy at c = 22 1/s, τ = 1 ms (analytic perpetual avalanche)",
+        f"# Cost against accuracy at c = 22 1/s, τ = 1 ms (analytic perpetual avalanche, model: {model}, "
+        f"{segregation.name})",
         "",
-        f"`python validation/bench_accuracy.py`; 1-minute load average at the start {load:.2f} on 2 cores "
+        f"`python validation/bench_accuracy.py --model {model}`; 1-minute load average at the start {load:.2f} on 2 cores "
         "(other processes were running: times are upper bounds).",
         "",
         "| s/s̄ | method | solution grid | wall time (s) | centroid x, z (mm) | std x, z (mm) | width error x, z |",
@@ -105,12 +130,12 @@ def main() -> None:
         kept = [float(np.log2(a / b)) for a, b in zip(errors[:-1], errors[1:]) if b > 1e-3]
         orders.append(f"| {size} | {label} | {', '.join(f'{o:.2f}' for o in kept) or '—'} |")
     RESULTS.mkdir(exist_ok=True)
-    (RESULTS / "bench_accuracy.md").write_text("\n".join(header + rows + orders) + "\n")
-    plot(points)
+    (RESULTS / f"bench_accuracy{suffix}.md").write_text("\n".join(header + rows + orders) + "\n")
+    plot(points, RESULTS / f"bench_accuracy{suffix}.png")
     print("\n".join(header + rows + orders))
 
 
-def plot(points: dict) -> None:
+def plot(points: dict, path: Path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -126,7 +151,7 @@ def plot(points: dict) -> None:
         ax.set(xlabel="wall time per size (s)", ylabel="largest relative width error", title=f"s/s̄ = {size}")
         ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(RESULTS / "bench_accuracy.png", dpi=120)
+    fig.savefig(path, dpi=120)
 
 
 if __name__ == "__main__":
