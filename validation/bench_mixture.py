@@ -251,8 +251,11 @@ def scaling_report() -> str:
     for r in rows:
         target = TARGET_SECONDS.get(r["classes"])
         if target is not None:
-            verdict = "met" if r["wall"] <= target else "missed"
-            verdicts.append(f"{r['classes']} classes {r['wall']:.1f} s wall, {r['cpu']:.1f} s CPU ({verdict}, ≤ {target:.0f} s)")
+            wall_verdict = "met" if r["wall"] <= target else "missed"
+            cpu_verdict = "met" if r["cpu"] <= target else "missed"
+            verdicts.append(
+                f"{r['classes']} classes ≤ {target:.0f} s: {r['wall']:.1f} s wall ({wall_verdict}), {r['cpu']:.1f} s CPU ({cpu_verdict})"
+            )
     big = rows[-1]
     verdicts.append(f"peak memory at {big['classes']} classes {big['peak']:.0f} MB ({'met' if big['peak'] <= TARGET_PEAK_MB else 'missed'}, ≤ {TARGET_PEAK_MB:.0f} MB)")
     lines += [

@@ -37,8 +37,12 @@ def face_drift(
     spacing: float,
     total: float,
     guess: float,
+    coefficients: np.ndarray,
 ) -> float:  # pragma: no cover - compiled
     """Root W of ``Σ_k (s_L a_k φ_kL − s_U b_k φ_kU) = total`` on one face, by safeguarded Newton.
+
+    On return ``coefficients`` (4, N) holds :func:`fitted_face`'s ``a, b, ∂a/∂v,
+    ∂a/∂D`` of every class at the returned drift.
 
     ``a_k, b_k`` are the fitted coefficients of drift ``base_k + W`` (m/s) and
     diffusivity ``diffusivity_k`` (m²/s); ``scale_lower/upper`` are 1 (fick) or
@@ -69,7 +73,11 @@ def face_drift(
         slope = 0.0
         scale = abs(total)
         for k in range(n):
-            a, b, da, _ = fitted_face(base[k] + drift, diffusivity[k], spacing)
+            a, b, da, d_dD = fitted_face(base[k] + drift, diffusivity[k], spacing)
+            coefficients[0, k] = a
+            coefficients[1, k] = b
+            coefficients[2, k] = da
+            coefficients[3, k] = d_dD
             lower = scale_lower[k] * phi_lower[k]
             upper = scale_upper[k] * phi_upper[k]
             excess += a * lower - b * upper
@@ -134,6 +142,7 @@ def exchange_faces(
     phi_upper = np.empty(n)
     scale_lower = np.ones(n)
     scale_upper = np.ones(n)
+    coefficients = np.empty((4, n))
     residual[:] = 0.0
     gross[:] = 0.0
     failed = 0
@@ -150,17 +159,19 @@ def exchange_faces(
             else:
                 scale_lower[k] = 1.0
                 scale_upper[k] = 1.0
-        w = face_drift(phi_lower, phi_upper, base[f], diffusivity[f], scale_lower, scale_upper, h, total[f], guess[f])
+        w = face_drift(
+            phi_lower, phi_upper, base[f], diffusivity[f], scale_lower, scale_upper, h, total[f], guess[f], coefficients
+        )
         if np.isnan(w):
             failed += 1
-            w = guess[f]
+            continue
         drift[f] = w
         balance[0, f] = 0.0
         balance[1, f] = 0.0
         balance[2, f] = 0.0
         for k in range(n):
             d = diffusivity[f, k]
-            a, b, da, d_dD = fitted_face(base[f, k] + w, d, h)
+            a, b, da, d_dD = coefficients[0, k], coefficients[1, k], coefficients[2, k], coefficients[3, k]
             sl = scale_lower[k]
             su = scale_upper[k]
             pl = phi_lower[k]
@@ -282,6 +293,7 @@ def mixture_rate(
     phi_upper = np.empty(n)
     scale_lower = np.ones(n)
     scale_upper = np.ones(n)
+    coefficients = np.empty((4, n))
     out[:] = 0.0
     for f in range(lower.size):
         lo = lower[f]
@@ -313,11 +325,11 @@ def mixture_rate(
             else:
                 scale_lower[k] = 1.0
                 scale_upper[k] = 1.0
-        drift = face_drift(phi_lower, phi_upper, base, diff, scale_lower, scale_upper, h, total, 0.0)
+        drift = face_drift(phi_lower, phi_upper, base, diff, scale_lower, scale_upper, h, total, 0.0, coefficients)
         if np.isnan(drift):
             raise FloatingPointError("the common drift of a face did not converge")
         for k in range(n):
-            a, b, _, _ = fitted_face(base[k] + drift, diff[k], h)
+            a, b = coefficients[0, k], coefficients[1, k]
             flow = length[f] * (scale_lower[k] * a * phi_lower[k] - scale_upper[k] * b * phi_upper[k])
             out[k, lo] -= flow / area[lo]
             out[k, up] += flow / area[up]
