@@ -107,7 +107,9 @@ def main() -> None:
     lines += [
         "",
         f"Observed orders {min(orders):.2f} … {max(orders):.2f} (median {np.median(orders):.2f}). At τ = 1 ms the cell Péclet",
-        "numbers of the default field are large, so exponential fitting is in its first-order regime on these grids.",
+        "numbers of the default field are large: on these grids the field-grid exponential fitting is still",
+        "pre-asymptotic (orders below its first-order limit), and the class maps of the ×4 grid carry L1 errors of",
+        "about 0.1. A mixture counterpart of the intruder's corrected second-order scheme on adapted grids is not built.",
     ]
     write_text_atomic(RESULTS / "mixture_accuracy.md", "\n".join(lines) + "\n")
     print(f"wrote {RESULTS / 'mixture_accuracy.md'}")
