@@ -4,10 +4,12 @@
 
 For each model — popbal's default (kinetic stress towards higher K on today's
 analytic field) and MODEL.md §7's (towards lower K on its field, the defaults
-before issue 12) — and each of the paper's five sizes: the converged
-``steady_intruder`` against 20 000 fick-consistent markers (Euler–Maruyama with
-the Itô drift, Δt = 0.01 s) after 205–300 s of flow from a uniform start
-(20 snapshots, 5 s apart). The markers' own errors: sampling (the spread of the
+before issue 12) — and each of the paper's five sizes: 20 000 fick-consistent
+markers (Euler–Maruyama with the Itô drift, Δt = 0.01 s) from a uniform start,
+20 snapshots 5 s apart over 205–300 s of flow, against the Eulerian transient
+from the same start at the same times (``evolve_intruder``, corrected scheme,
+Δt = 0.05 s; the like-for-like comparison), and against the converged steady
+map (which the slowest modes, decaying over ~60 s, have not quite reached). The markers' own errors: sampling (the spread of the
 snapshot means, which are correlated over the ~60 s relaxation, so it is a lower
 bound; the standard error of 20 000 independent markers is std/√20000 ≈ 0.7 %
 of the width) and time stepping, bounded by a run at Δt = 0.02 s for s/s̄ = 4.9
@@ -27,6 +29,7 @@ import popbal
 from popbal.closures import KineticStressSegregation
 from popbal.fields.perpetual_avalanche import SPECIFICATION_PRESSURE
 from popbal.io.atomic import write_text_atomic
+from popbal.solvers.accuracy import density_moments
 
 OUT = Path(__file__).resolve().parent / "results" / "markers_paper_tau.md"
 SIZES = (4.9, 3.4, 2.1, 1.6, 1.2)
@@ -52,6 +55,14 @@ def marker_moments(field, size: float, segregation, dt: float, seed: int) -> tup
     return batches.mean(axis=0), batches.std(axis=0, ddof=1), time.perf_counter() - start
 
 
+def transient_moments(field, size: float, segregation) -> np.ndarray:
+    """Mean over the snapshot times of the Eulerian transient's (centroid x, z, std x, z), m."""
+    run = popbal.evolve_intruder(field, size, T_END, dt=0.05, segregation=segregation, n_snapshots=int(T_END / 5) + 1)
+    keep = np.isin(np.round(run.times, 6), np.round(SNAPSHOTS, 6))
+    assert keep.sum() == len(SNAPSHOTS), "the transient's snapshots must fall on the markers' times"
+    return np.mean([density_moments(field.grid, d).as_array() for d in run.densities[keep]], axis=0)
+
+
 def main() -> None:
     lines = [
         "# Converged Eulerian densities against fick-consistent markers at c = 22 1/s, τ = 1 ms",
@@ -60,28 +71,30 @@ def main() -> None:
         f"{MARKERS} markers, Δt = {DT} s, snapshots from 205 to 300 s. Lengths in mm; "
         "markers ± the spread of the snapshot means.",
         "",
-        "| model | s/s̄ | Euler centroid x, z | markers centroid x, z | Euler std x, z | markers std x, z | "
-        "std difference x, z | Euler est. error | marker wall (s) |",
+        "| model | s/s̄ | markers centroid x, z | Euler transient centroid x, z | markers std x, z | "
+        "Euler transient std x, z | markers − transient (x, z) | steady std x, z (est. error) | marker wall (s) |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
     dt_rows = []
     for name, (make_field, segregation) in MODELS.items():
         field = make_field()
         for k, size in enumerate(SIZES):
-            euler = popbal.steady_intruder(field, size, segregation=segregation)
-            e = euler.moments().as_array() * 1e3
+            steady = popbal.steady_intruder(field, size, segregation=segregation)
+            s = steady.moments().as_array() * 1e3
+            e = transient_moments(field, size, segregation) * 1e3
             mean, spread, wall = marker_moments(field, size, segregation, DT, seed=31 + k)
             mean, spread = mean * 1e3, spread * 1e3
             gap = (mean[2:] - e[2:]) / e[2:]
             lines.append(
-                f"| {name} | {size} | {e[0]:.1f}, {e[1]:.2f} | {mean[0]:.1f} ± {spread[0]:.1f}, {mean[1]:.2f} ± {spread[1]:.2f} | "
-                f"{e[2]:.2f}, {e[3]:.3f} | {mean[2]:.2f} ± {spread[2]:.2f}, {mean[3]:.3f} ± {spread[3]:.3f} | "
-                f"{100 * gap[0]:+.1f} %, {100 * gap[1]:+.1f} % | {100 * euler.error_estimate.relative_width:.2f} % | {wall:.0f} |"
+                f"| {name} | {size} | {mean[0]:.1f} ± {spread[0]:.1f}, {mean[1]:.2f} ± {spread[1]:.2f} | {e[0]:.1f}, {e[1]:.2f} | "
+                f"{mean[2]:.2f} ± {spread[2]:.2f}, {mean[3]:.3f} ± {spread[3]:.3f} | {e[2]:.2f}, {e[3]:.3f} | "
+                f"{100 * gap[0]:+.1f} %, {100 * gap[1]:+.1f} % | {s[2]:.2f}, {s[3]:.3f} "
+                f"({100 * steady.error_estimate.relative_width:.2f} %) | {wall:.0f} |"
             )
             print(lines[-1], flush=True)
             if size == 4.9:
                 coarse, _, _ = marker_moments(field, size, segregation, 2 * DT, seed=31 + k)
-                bias = (mean[2:] - coarse[2:] * 1e3) / e[2:]
+                bias = (mean[2:] - coarse[2:] * 1e3) / s[2:]
                 dt_rows.append(
                     f"| {name} | {size} | {coarse[2] * 1e3:.2f}, {coarse[3] * 1e3:.3f} | {mean[2]:.2f}, {mean[3]:.3f} | "
                     f"{100 * bias[0]:+.1f} %, {100 * bias[1]:+.1f} % |"
