@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import time
 
+import numba
 import numpy as np
 import scipy.sparse as sp
 
@@ -104,16 +105,35 @@ class BorderedClassSolver:
         )
         self._coupling_inverse = np.linalg.inv(coupling)
 
-    def solve(self, rhs: np.ndarray, inventory: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(x, λ)`` for cell right-hand sides ``rhs`` (n, m) and inventory right-hand sides (m,)."""
-        base = self._lu.solve(rhs[self.keep])
+    def solve(self, rhs: np.ndarray, inventory: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """Write x into ``out`` (m, n) and return λ (m,) for cell right-hand sides ``rhs`` (m, n), one row per class.
+
+        ``inventory`` (m,) are the inventory right-hand sides.
+        """
+        base = self._lu.solve(rhs[:, self.keep].T)
         multiplier, value = self._coupling_inverse @ np.array(
-            [rhs[self.pin] - self._pin_row @ base, inventory - self.volume_rest @ base]
+            [rhs[:, self.pin] - self._pin_row @ base, inventory - self.volume_rest @ base]
         )
-        out = np.empty_like(rhs)
-        out[self.keep] = base + self._from_volume[:, None] * multiplier - self._from_pin[:, None] * value
-        out[self.pin] = value
-        return out, multiplier
+        _assemble(base, self._from_volume, self._from_pin, multiplier, value, self.keep, self.pin, out)
+        return multiplier
+
+
+@numba.njit(cache=True)
+def _assemble(
+    base: np.ndarray,
+    from_volume: np.ndarray,
+    from_pin: np.ndarray,
+    multiplier: np.ndarray,
+    value: np.ndarray,
+    keep: np.ndarray,
+    pin: int,
+    out: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    """``out[j, keep] = base[:, j] + from_volume λ_j − from_pin x_p,j`` and ``out[j, pin] = x_p,j``, in one pass."""
+    for j in range(out.shape[0]):
+        for i in range(keep.size):
+            out[j, keep[i]] = base[i, j] + from_volume[i] * multiplier[j] - from_pin[i] * value[j]
+        out[j, pin] = value[j]
 
 
 class ClassPreconditioner:
@@ -166,9 +186,12 @@ class ClassPreconditioner:
         out = np.empty_like(cells)
         multipliers = np.empty_like(inventories)
         for group, solver in zip(self.groups, self._solvers):
-            x, m = solver.solve(cells[group].T, inventories[group])
-            out[group] = x.T
-            multipliers[group] = m
+            if isinstance(group, slice):
+                multipliers[group] = solver.solve(cells[group], inventories[group], out[group])
+            else:
+                rows = np.empty((group.size, cells.shape[1]))
+                multipliers[group] = solver.solve(cells[group], inventories[group], rows)
+                out[group] = rows
         self.solve_time += time.perf_counter() - start
         return out, multipliers
 
