@@ -31,3 +31,26 @@ def test_default_belt_is_unchanged_and_bad_belts_are_refused():
     assert cell.n_belt == cell.n_teeth == 79 and cell.belt_top == pytest.approx(0.5 * cell.diameter)
     with pytest.raises(ValueError, match="belt must be one of"):
         DEMCell(belt="gt3")
+
+
+def test_belt_contacts_can_have_their_own_friction_and_rolling_resistance():
+    from popbal.dem.script import contact_model, input_deck
+
+    plain = DEMCell(belt="gt2")
+    assert not plain.belt_differs
+    assert f"pair_coeff {BELT} " not in input_deck(plain)
+    cell = DEMCell(belt="gt2", belt_friction=1.5, belt_rolling_friction=4.0)
+    assert cell.belt_differs
+    assert (cell.belt_contact.friction, cell.belt_contact.rolling_friction) == (1.5, 4.0)
+    deck = input_deck(cell)
+    assert f"pair_coeff {BELT} 2*3 {contact_model(cell.belt_contact)}" in deck
+    assert deck.index("pair_coeff * *") < deck.index(f"pair_coeff {BELT} 2*3")
+    assert contact_model(cell.belt_contact).split()[:3] == contact_model(cell).split()[:3]
+    # the torque limit μ_r F_n R_eff of a flat wall (R_eff = r) on 1 mm teeth (R_eff = r t / (r + t))
+    r, t = 3.3e-3, 0.5e-3
+    assert cell.flat_belt_rolling_friction() == pytest.approx(0.6 * r / (r * t / (r + t)))
+    assert DEMCell().flat_belt_rolling_friction() == pytest.approx(1.2)  # equal disks: R_eff = r / 2
+    record = cell.to_dict()
+    assert record["belt_friction"] == 1.5 and record["belt_rolling_friction"] == 4.0
+    with pytest.raises(ValueError, match="belt_friction must be ≥ 0"):
+        DEMCell(belt_friction=-0.1)

@@ -133,6 +133,14 @@ class DEMCell:
         ``"disks"``: touching disks of the mean grain diameter (grain-sized teeth);
         ``"gt2"``: GT2-like teeth, 1 mm wide and 2 mm deep at 2 mm pitch (two stacked
         1 mm disks per tooth), much smaller than the grains, like the paper's belt.
+    belt_friction : float or None
+        Coulomb friction coefficient of grain–belt contacts (None: ``friction``).
+    belt_rolling_friction : float or None
+        Rolling-resistance coefficient of grain–belt contacts (None: ``rolling_friction``).
+        LAMMPS limits the rolling torque to μ_r F_n R_eff with R_eff = r₁r₂/(r₁ + r₂),
+        so on the GT2 belt's 1 mm teeth (R_eff = 0.43 mm against 1.65 mm between two
+        grains and 3.3 mm on a flat wall) the same μ_r resists rolling 4 to 8 times less;
+        :meth:`flat_belt_rolling_friction` gives the μ_r of a flat wall's torque limit.
     """
 
     length: float = 0.496
@@ -151,10 +159,16 @@ class DEMCell:
     intruders: tuple[IntruderSet, ...] = field(default_factory=tuple)
     seed: int = 1
     belt: str = "disks"
+    belt_friction: float | None = None
+    belt_rolling_friction: float | None = None
 
     def __post_init__(self) -> None:
         if self.belt not in BELTS:
             raise ValueError(f"belt must be one of {BELTS}, got {self.belt!r}")
+        for name in ("belt_friction", "belt_rolling_friction"):
+            value = getattr(self, name)
+            if value is not None and not value >= 0:
+                raise ValueError(f"{name} must be ≥ 0 (or None), got {value!r}")
         for name in (
             "length",
             "fill_depth",
@@ -261,6 +275,37 @@ class DEMCell:
 
     # contacts -----------------------------------------------------------------
     @property
+    def belt_contact(self) -> BeltContact:
+        """Contact parameters of grain–belt contacts (the grains' unless ``belt_friction`` / ``belt_rolling_friction`` are set)."""
+        return BeltContact(
+            stiffness=self.stiffness,
+            restitution=self.restitution,
+            friction=self.friction if self.belt_friction is None else self.belt_friction,
+            rolling_friction=(
+                self.rolling_friction
+                if self.belt_rolling_friction is None
+                else self.belt_rolling_friction
+            ),
+        )
+
+    @property
+    def belt_differs(self) -> bool:
+        """Whether grain–belt contacts have their own friction or rolling resistance."""
+        contact = self.belt_contact
+        return (contact.friction, contact.rolling_friction) != (
+            self.friction,
+            self.rolling_friction,
+        )
+
+    def flat_belt_rolling_friction(self) -> float:
+        """The belt μ_r whose rolling-torque limit on a mean grain is a flat wall's at ``rolling_friction``.
+
+        μ_r,belt R_eff = μ_r r (r the mean grain radius, R_eff of a grain on a belt particle).
+        """
+        r, t = 0.5 * self.diameter, 0.5 * self.belt_particle_diameter
+        return self.rolling_friction * r / (r * t / (r + t))
+
+    @property
     def grain_mass(self) -> float:
         """Mass of a mean grain, kg."""
         return self.areal_density * math.pi / 4 * self.diameter**2
@@ -314,6 +359,16 @@ class DEMCell:
             paper_inertial_number=self.paper_inertial_number(),
         )
         return record
+
+
+@dataclass(frozen=True)
+class BeltContact:
+    """Contact parameters of grain–belt contacts (what :func:`popbal.dem.script.contact_model` reads)."""
+
+    stiffness: float
+    restitution: float
+    friction: float
+    rolling_friction: float
 
 
 def _intruder_set(item: IntruderSet | tuple[float, int] | float) -> IntruderSet:

@@ -174,6 +174,11 @@ def input_deck(cell: DEMCell, data_file: str = DATA_NAME) -> str:
             "neigh_modify delay 0 every 1 check yes",
             "pair_style granular",
             f"pair_coeff * * {model}",
+            *(
+                [f"pair_coeff {BELT} {BULK}*{INTRUDER} {contact_model(cell.belt_contact)}"]
+                if cell.belt_differs
+                else []
+            ),
             # end walls: the x faces of a block reaching far below the belt and above the bed
             f"region cell block 0 {cell.length:.10g} -1 10 -0.5 0.5 side in units box",
             f"fix walls grains wall/gran/region granular {model} region cell",

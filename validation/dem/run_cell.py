@@ -58,9 +58,32 @@ def main(argv: list[str] | None = None) -> None:
         default="disks",
         help="grain-sized disk teeth (default) or GT2-like 2 mm teeth",
     )
+    parser.add_argument(
+        "--belt-friction",
+        type=float,
+        default=None,
+        help="friction coefficient of grain–belt contacts (default: the grains')",
+    )
+    parser.add_argument(
+        "--belt-rolling-friction",
+        type=float,
+        default=None,
+        help="rolling resistance of grain–belt contacts (default: the grains')",
+    )
+    parser.add_argument(
+        "--tilt", type=float, default=None, help="cell tilt, degrees (default: the paper's)"
+    )
     parser.add_argument("--output", type=Path, default=HERE / "runs")
     args = parser.parse_args(argv)
-    cell = DEMCell(intruders=args.intruders, seed=args.seed, belt=args.belt)
+    options = {} if args.tilt is None else {"tilt": args.tilt}
+    cell = DEMCell(
+        intruders=args.intruders,
+        seed=args.seed,
+        belt=args.belt,
+        belt_friction=args.belt_friction,
+        belt_rolling_friction=args.belt_rolling_friction,
+        **options,
+    )
     print(
         f"{cell.n_grains} grains, {cell.n_belt} belt particles, {cell.n_intruders} intruders, "
         f"dt = {cell.timestep:.3g} s, base overlap {cell.base_overlap:.2%} of a diameter",
