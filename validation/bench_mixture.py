@@ -207,7 +207,9 @@ def scaling_report() -> str:
     counts = np.array(CLASS_COUNTS, dtype=float)
     exponent = float(np.polyfit(np.log(counts), np.log(walls), 1)[0])
     upper = float(np.polyfit(np.log(counts[1:]), np.log(walls[1:]), 1)[0])
-    print(f"growth exponent of wall time with N: {exponent:.2f} (4–256), {upper:.2f} (16–256)")
+    cpus = np.array([r["cpu"] for r in rows])
+    cpu_exponent = float(np.polyfit(np.log(counts), np.log(cpus), 1)[0])
+    print(f"growth exponent of wall time with N: {exponent:.2f} (4–256), {upper:.2f} (16–256); CPU time {cpu_exponent:.2f}")
     lines = [
         "# Mixture steady state: cost against the number of classes",
         "",
@@ -260,7 +262,8 @@ def scaling_report() -> str:
     verdicts.append(f"peak memory at {big['classes']} classes {big['peak']:.0f} MB ({'met' if big['peak'] <= TARGET_PEAK_MB else 'missed'}, ≤ {TARGET_PEAK_MB:.0f} MB)")
     lines += [
         "",
-        f"Wall time grows like N^{exponent:.2f} over 4–256 classes (N^{upper:.2f} over 16–256). Targets of issue 14: "
+        f"Wall time grows like N^{exponent:.2f} over 4–256 classes (N^{upper:.2f} over 16–256), CPU time like "
+        f"N^{cpu_exponent:.2f}. Targets of issue 14: "
         + "; ".join(verdicts)
         + ". Timings on these shared cores scale with the load: a load of 2 or more on 2 cores leaves this",
         "process about one core or less; the CPU time is what the solve costs on a core of its own.",

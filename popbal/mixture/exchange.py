@@ -7,12 +7,13 @@ antisymmetric pair exchanges,
     F_k + J_k = \sum_r \Bigl[\phi_k \phi_r (\hat u_k - \hat u_r)
         - \phi_r D_k \nabla\phi_k + \phi_k D_r \nabla\phi_r\Bigr]
     = \phi_k (\hat u_k + W) - D_k \nabla \phi_k,
-    \qquad W = \sum_r D_r \nabla\phi_r,
+    \qquad W = \sum_r \bigl(D_r \nabla\phi_r - \phi_r \hat u_r\bigr),
 
-using ``Σ_r φ_r = 1`` and ``Σ_r φ_r û_r = 0``: each class drifts with the bulk, its
-own segregation velocity and a drift ``W`` common to all classes (the sum of the
-pairs' back-exchanges), and diffuses with its own ``D_k``. Because the pairs
-cancel, ``Σ_k (F_k + J_k) = 0``.
+using ``Σ_r φ_r = 1``: each class drifts with the bulk, its own segregation
+velocity and a drift ``W`` common to all classes (the sum of the pairs'
+back-exchanges), and diffuses with its own ``D_k``. Because the pairs cancel,
+``Σ_k (F_k + J_k) = 0``. With the harmonic scaling ``Σ_r φ_r û_r = 0``; with any
+other stress scaling (e.g. a power law) that sum is not zero and W carries it.
 
 Discretely, the face flux of every class is exponentially fitted with its own
 drift ``v_k = ū + û_k + W`` and ``D_k`` (so a class of vanishing inventory obeys
