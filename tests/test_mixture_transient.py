@@ -113,3 +113,32 @@ def test_pypde_path_agrees_with_implicit_path(tiny_field: KinematicField) -> Non
     np.testing.assert_allclose(np.sum(phi * area, axis=(0, 1)), fine.initial_inventories, rtol=1e-12)
     assert phi.min() >= 0.0
     assert len(storage) == 3
+
+
+def test_an_interrupted_transient_run_resumes_from_its_last_snapshot(
+    tiny_field: KinematicField, tmp_path, monkeypatch
+) -> None:
+    import popbal.mixture.transient as transient
+
+    arguments = dict(dt=0.5, n_snapshots=5)
+    reference = evolve_mixture(tiny_field, [1.0, 2.0], [0.5, 0.5], 4.0, **arguments)
+    checkpoint = tmp_path / "run.npz"
+    advance, calls = transient._Stepper.advance, []
+
+    def interrupted(self, iterate, dt, depth=0):
+        calls.append(depth)
+        if calls.count(0) == 6:  # during step 6 of 8: the last snapshot stored is that of step 4
+            raise KeyboardInterrupt
+        return advance(self, iterate, dt, depth)
+
+    monkeypatch.setattr(transient._Stepper, "advance", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        evolve_mixture(tiny_field, [1.0, 2.0], [0.5, 0.5], 4.0, checkpoint=checkpoint, **arguments)
+    monkeypatch.setattr(transient._Stepper, "advance", advance)
+    resumed = evolve_mixture(tiny_field, [1.0, 2.0], [0.5, 0.5], 4.0, checkpoint=checkpoint, resume=True, **arguments)
+    assert resumed.info["resumed_from_step"] == 4
+    np.testing.assert_allclose(resumed.times, reference.times)
+    # the resumed steps start from a fresh preconditioner: GMRES round-off only
+    np.testing.assert_allclose(resumed.snapshots, reference.snapshots, rtol=0, atol=1e-12)
+    with pytest.raises(ValueError, match="differs in: n_steps"):
+        evolve_mixture(tiny_field, [1.0, 2.0], [0.5, 0.5], 5.0, checkpoint=checkpoint, resume=True, **arguments)
