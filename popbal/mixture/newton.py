@@ -53,8 +53,9 @@ POLISH_RTOL = 1e-4
 MAX_KRYLOV_ITERATIONS = 400
 #: Classes whose sizes span at most this in ln s share one factorised own-class operator in the preconditioner.
 PRECONDITIONER_WIDTH = 0.45
-#: A reused preconditioner is refactorised once GMRES needs more iterations than this.
-REFACTOR_ITERATIONS = 30
+#: A reused preconditioner is refactorised once GMRES needs more iterations than this (on the default
+#: field, 16 classes: 30 → 166 GMRES iterations and 4.1 s CPU, 10 → 109 and 3.3 s, 0 → 100 and 4.2 s).
+REFACTOR_ITERATIONS = 10
 
 
 class ConvergenceError(FloatingPointError):
@@ -126,9 +127,10 @@ class MixtureNewton:
     Notes
     -----
     The factorised preconditioner is kept between steps, also when Δt changes,
-    until GMRES needs more than :data:`REFACTOR_ITERATIONS` iterations: the
-    own-class operators change slowly once the mixture has segregated, and a
-    factorisation costs as much as tens of GMRES iterations.
+    until GMRES needs more than :data:`REFACTOR_ITERATIONS` iterations. Classes of
+    nearly the same size share a factorisation, so a factorisation costs a few
+    GMRES iterations whatever the number of classes, and refactorising as soon as
+    the iterations grow pays.
     """
 
     def __init__(self, exchange: MixtureExchange, inventories: np.ndarray) -> None:
