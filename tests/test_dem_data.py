@@ -15,6 +15,9 @@ from popbal import load_field, load_observations, steady_intruder
 GRIDS = Path(__file__).resolve().parents[1] / "grids"
 FIELD = GRIDS / "dem_perpetual_avalanche_124x33.vtu"
 HISTOGRAMS = GRIDS / "dem_intruder_histograms_124x33.npz"
+RUNS = GRIDS.parent / "validation" / "dem" / "runs"
+#: The intruder sizes of the paper's fig. 3, all in the data set.
+SIZES = [1.2, 1.6, 2.1, 3.4, 4.9]
 
 
 @pytest.fixture(scope="module")
@@ -47,9 +50,9 @@ def test_dem_field_carries_its_provenance_and_checks(field):
 
 def test_dem_histograms_fit_the_field_and_their_runs(field):
     observations = load_observations(HISTOGRAMS)
-    np.testing.assert_allclose(observations.size_ratios, [1.2, 2.1, 3.4, 4.9])
+    np.testing.assert_allclose(observations.size_ratios, SIZES)
     counts = observations.values
-    assert counts.shape == field.shape + (4,) and counts.dtype == np.int32
+    assert counts.shape == field.shape + (len(SIZES),) and counts.dtype == np.int32
     assert not counts[~field.mask].any()
     record = json.loads(HISTOGRAMS.with_suffix(".json").read_text())
     for k, size in enumerate(record["sizes"]):
@@ -67,6 +70,25 @@ def test_dem_histograms_fit_the_field_and_their_runs(field):
             )
     with np.load(HISTOGRAMS) as data:
         np.testing.assert_array_equal(data["half_counts"].sum(axis=0), counts)
+
+
+def test_dem_histograms_are_built_from_the_stored_run_files():
+    """Every intruder run file is in the data set, unchanged since (SHA-256), with seeds of its own."""
+    record = json.loads(HISTOGRAMS.with_suffix(".json").read_text())
+    runs = [run for size in record["sizes"] for run in size["runs"]]
+    assert sorted(run["run"] for run in runs) == sorted(path.name for path in RUNS.glob("s*.npz"))
+    for run in runs:
+        assert hashlib.sha256((RUNS / run["run"]).read_bytes()).hexdigest() == run["run_sha256"]
+    seeds = [run["provenance"]["seed"] for run in runs]
+    assert len(set(seeds)) == len(seeds)
+    for size in record["sizes"]:
+        assert len(size["runs"]) >= 2  # two seeds of every size: their L1 distance is recorded
+        assert len(size["runs_l1"]) == len(size["runs"]) * (len(size["runs"]) - 1) // 2
+        assert all(
+            item["size_ratio"] == size["size_ratio"]
+            for run in size["runs"]
+            for item in run["provenance"]["cell"]["intruders"]
+        )
 
 
 def test_popbal_solves_on_the_dem_field(field):

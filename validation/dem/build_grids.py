@@ -76,6 +76,7 @@ def build_histograms(runs: Path, output: Path, field: object) -> Path:
             )
             record = {
                 "run": path.name,
+                "run_sha256": hashlib.sha256(path.read_bytes()).hexdigest(),
                 "intruders": int(chosen.sum()),
                 "intruder_seconds": float(chosen.sum() * run.provenance["duration"]),
                 "meeting_fraction": meeting_fraction(
