@@ -1,6 +1,6 @@
 """popbal against the LAMMPS DEM: fit c to the DEM intruder histograms on the DEM's own field.
 
-    python validation/dem/compare.py          # after build_grids.py; ≈ 1–2 min
+    python validation/dem/compare.py          # after build_grids.py; ≈ 1–2 min (--resolution auto: hours)
 
 Reads ``grids/dem_perpetual_avalanche_*.vtu`` and ``grids/dem_intruder_histograms_*.npz``
 and writes to ``validation/results/``:
@@ -36,12 +36,12 @@ from scipy import ndimage
 
 from popbal import (
     KinematicField,
-    fit_drag_rate,
     load_field,
     load_observations,
     steady_intruder,
 )
-from popbal.closures import DEFAULT_CORRELATION_TIME, DEFAULT_DRAG_RATE
+from popbal import fit_drag_rate as popbal_fit_drag_rate
+from popbal.closures import DEFAULT_CORRELATION_TIME, DEFAULT_DRAG_RATE, DEFAULT_SEGREGATION
 from popbal.dem import load_run
 from popbal.dem.field import half_fields, merged_ensemble
 from popbal.dem.intruders import intruder_histogram, intruder_velocity
@@ -59,6 +59,23 @@ RESULTS = ROOT / "validation" / "results"
 BLOCK = 4
 #: Minimum coverages of the dense-core variants of the fit.
 DENSE_CORES = (0.6, 0.7)
+#: How every model density is solved (``--resolution``): ``"field"``, on the field's grid by
+#: exponential fitting (Scharfetter–Gummel, first order; the solver of the results before
+#: popbal's converged default), or ``"auto"``, converged on an adaptive grid of its own (the
+#: library's default; here slow: the fits' scans at small c squeeze the densities into a few cells).
+RESOLUTION = {"resolution": "field"}
+
+
+def solve(field: Any, ratios: Any, **options: Any) -> Any:
+    """:func:`popbal.steady_intruder` at the chosen ``RESOLUTION``."""
+    if RESOLUTION["resolution"] == "field":
+        options.update(resolution="field", scheme="exponential_fitting", estimate_error=False)
+    return steady_intruder(field, ratios, **options)
+
+
+def fit_drag_rate(*args: Any, **options: Any) -> Any:
+    """:func:`popbal.fit_drag_rate` at the chosen ``RESOLUTION``."""
+    return popbal_fit_drag_rate(*args, resolution=RESOLUTION["resolution"], **options)
 
 
 def one_file(directory: Path, pattern: str) -> Path:
@@ -110,9 +127,9 @@ def per_run_drag_rates(
 
 
 def run_table(runs: Path) -> list[dict[str, Any]]:
-    """Name, intruders, flow time and cost of every DEM run, from the provenance of the run files."""
+    """Name, intruders, flow time and cost of the DEM runs compared (the field run and the intruder runs), from their provenance."""
     table = []
-    for path in sorted(runs.glob("*.json")):
+    for path in sorted([runs / "field.json", *runs.glob("s*.json")]):
         record = json.loads(path.read_text(encoding="utf-8"))
         if record.get("source") != "lammps_dem":
             continue
@@ -169,7 +186,7 @@ def dense_core_fits(
         fit = fit_drag_rate(
             cut, ratio, kept[..., k], c_bounds=(0.1, 1e4), tau=tau, n_bootstrap=0
         )
-        density = steady_intruder(cut, ratio, c=fit.c, tau=tau).density
+        density = solve(cut, ratio, c=fit.c, tau=tau).density
         found.append(
             {
                 "minimum_coverage": minimum,
@@ -192,7 +209,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--runs", type=Path, default=HERE / "runs")
     parser.add_argument("--output", type=Path, default=RESULTS)
     parser.add_argument("--bootstrap", type=int, default=100)
+    parser.add_argument("--resolution", choices=("field", "auto"), default="field", help="how model densities are solved (see RESOLUTION)")
     args = parser.parse_args(argv)
+    RESOLUTION["resolution"] = args.resolution
     start = time.perf_counter()
     field_path = one_file(args.grids, "dem_perpetual_avalanche_*.vtu")
     field = load_field(field_path)
@@ -231,9 +250,9 @@ def main(argv: list[str] | None = None) -> None:
         )
         for k, ratio in enumerate(ratios)
     ]
-    best = steady_intruder(field, ratios, c=fit.c, tau=tau)
-    best_joint = steady_intruder(field, ratios, c=joint.c, tau=joint.tau)
-    paper = steady_intruder(field, ratios, c=DEFAULT_DRAG_RATE, tau=tau)
+    best = solve(field, ratios, c=fit.c, tau=tau)
+    best_joint = solve(field, ratios, c=joint.c, tau=joint.tau)
+    paper = solve(field, ratios, c=DEFAULT_DRAG_RATE, tau=tau)
     model, model_joint, model_paper = best.density, best_joint.density, paper.density
     transport = IntruderTransport(field)
     uniform = np.where(grid.mask[..., None], 1.0, 0.0) * np.ones(ratios.size)
@@ -243,8 +262,8 @@ def main(argv: list[str] | None = None) -> None:
     run = load_run(args.runs / "field.npz")
     first, second = half_fields(run, grid.mask)
     spread = np.abs(
-        steady_intruder(first, ratios, c=fit.c, tau=tau).density
-        - steady_intruder(second, ratios, c=fit.c, tau=tau).density
+        solve(first, ratios, c=fit.c, tau=tau).density
+        - solve(second, ratios, c=fit.c, tau=tau).density
     )
     area = grid.cell_area[..., None]
 
@@ -345,6 +364,8 @@ def main(argv: list[str] | None = None) -> None:
         "dem_checks": field.metadata["dem"],
         "projection": field.metadata["projection"],
         "tau": tau,
+        "resolution": args.resolution,
+        "segregation": DEFAULT_SEGREGATION.name,
         "fit": fit.to_dict(),
         "joint_fit": joint.to_dict(),
         "sizes": rows,

@@ -14,7 +14,8 @@ autocorrelation; the result is regressed through the origin on each
 candidate closure (one coefficient, sign free) on the bed's interior blocks,
 with and without the surface layer. Intervals: 95 % block bootstrap
 (resampling 10 s stretches of the tracks) and the spread between the runs
-(seeds) of a size.
+(seeds) of a size. Each size draws its resamples from a generator of its own
+(seeded with the size), so adding a size leaves the others' intervals as they were.
 """
 
 from __future__ import annotations
@@ -70,8 +71,8 @@ UNIT = 10.0
 N_BOOT = 200
 #: Surface layer left out of the "no surface" variant: blocks within this many grains of the free surface.
 SURFACE_GRAINS = 2.0
-#: Sizes from this ratio up have a segregation signal above the noise (1.2 does not).
-RESOLVED_SIZE = 2.0
+#: Seed of the bootstrap generators (one per size, and one for the pooled fits).
+BOOTSTRAP_SEED = 12
 #: The two forms fitted together (kinetic stress with ρ̄, and gravity with the shear rate).
 COMBINED = ("density_weighted", "shear_gravity")
 
@@ -121,11 +122,11 @@ def main() -> None:
     x_edges, z_edges = coarse_edges(grid.x_edges, BLOCK), coarse_edges(grid.z_edges, BLOCK)
     masks = block_masks(field, report, x_edges, z_edges, diameter)
     tracks = load_tracks()
-    rng = np.random.default_rng(12)
 
     sizes: dict[str, Any] = {}
     pooled_parts: dict[int, list[dict[str, Any]]] = {lag: [] for lag in LAGS}
     for ratio, runs in sorted(tracks.items()):
+        rng = np.random.default_rng([BOOTSTRAP_SEED, round(100 * ratio)])
         f = 1.0 / ratio
         names = [name for name, _ in runs]
         arrays = [positions for _, positions in runs]
@@ -165,8 +166,10 @@ def main() -> None:
             entry["lags"][lag] = _fits(
                 [part], masks, x_edges, z_edges, rng, bootstrap=lag == MAIN_LAG, seeds=lag == MAIN_LAG
             )
+        entry["resolved"] = is_resolved(entry["lags"][MAIN_LAG]["interior"])
         sizes[f"{ratio:g}"] = entry
-    pooled = {lag: _fits(parts, masks, x_edges, z_edges, rng, bootstrap=lag == MAIN_LAG, seeds=False) for lag, parts in pooled_parts.items()}
+    rng = np.random.default_rng(BOOTSTRAP_SEED)
+    pooled = {lag: _fits(parts, masks, x_edges, z_edges, rng, bootstrap=lag == MAIN_LAG, seeds=lag == MAIN_LAG) for lag, parts in pooled_parts.items()}
     residual_figure(pooled_parts[MAIN_LAG], masks["interior"], x_edges, z_edges, pooled[MAIN_LAG])
     record = {
         "command": " ".join(["python validation/dem/segregation.py", shlex.join(sys.argv[1:])]).strip(),
@@ -177,12 +180,18 @@ def main() -> None:
         "n_bootstrap": N_BOOT,
         "sizes": sizes,
         "pooled": pooled,
+        "pooled_per_run": "the g-th run of every size together (g = 0: the first of each size's runs by name)",
         "wall_time": time.perf_counter() - start,
     }
     RESULTS.mkdir(parents=True, exist_ok=True)
     write_text_atomic(RESULTS / "dem_segregation.json", json.dumps(_plain(record), indent=2) + "\n")
     write_text_atomic(RESULTS / "dem_segregation.md", markdown(record, interval))
     print(f"wrote {RESULTS / 'dem_segregation.md'} in {record['wall_time']:.0f} s")
+
+
+def is_resolved(fits: dict[str, Any]) -> bool:
+    """Whether a size's segregation is resolved: the bootstrap interval of every form excludes 0."""
+    return all(fits[name]["interval"][0] * fits[name]["interval"][1] > 0 for name in FORMS)
 
 
 def _observed(
@@ -255,11 +264,12 @@ def _fits(parts: list[dict[str, Any]], masks: dict[str, np.ndarray], x_edges: np
                 fits[name]["interval"] = np.percentile(draws[:, k], [2.5, 97.5]).tolist()
             fits["combined"]["intervals"] = np.percentile(draws[:, len(FORMS) :], [2.5, 97.5], axis=0).T.tolist()
         if seeds:
-            groups = parts[0]["sums"].unit_group
+            # run g of every part (size) alone: for one size its seed, pooled the g-th runs of all sizes
+            groups = [part["sums"].unit_group for part in parts]
             for name in FORMS:
                 fits[name]["per_run"] = [
-                    _fit_all(parts, [(groups == g).astype(float)], mask, x_edges, z_edges)[name]["coefficient"]
-                    for g in np.unique(groups)
+                    _fit_all(parts, [(group == g).astype(float) for group in groups], mask, x_edges, z_edges)[name]["coefficient"]
+                    for g in np.unique(np.concatenate(groups))
                 ]
         result[variant] = fits
     return result
@@ -319,7 +329,7 @@ def markdown(record: dict[str, Any], interval: float) -> str:
         f"Blocks of {record['block_size'] * 1e3:.0f} mm; centred differences at lag "
         f"{record['main_lag']:.2f} s unless stated; intervals: 95 % block bootstrap "
         f"({record['n_bootstrap']} resamples of {record['unit_duration']:.0f} s stretches of the tracks) "
-        "and the coefficient of each run alone (seed to seed).",
+        "and the coefficient of each run alone (seed to seed; pooled: the first runs of every size together, then the second runs).",
         "",
         "Forms (one coefficient β each, sign free): `kinetic_stress` (1 − f)∇·K; "
         "`density_weighted` (1 − f)∇·(φK)/φ (φ the coverage); `shear_gravity` "
@@ -346,7 +356,7 @@ def markdown(record: dict[str, Any], interval: float) -> str:
     anisotropy = [entry["diffusivity"][0] / entry["diffusivity"][1] for entry in record["sizes"].values()]
     lines += [
         "",
-        f"A power law D ∝ f^a through the four sizes has a = {exponent:.2f} (`D = f τ p_k` with one τ needs a = 1); "
+        f"A power law D ∝ f^a through the {len(ratios)} sizes has a = {exponent:.2f} (`D = f τ p_k` with one τ needs a = 1); "
         "D_xx / D_zz = " + ", ".join(f"{value:.1f}" for value in anisotropy) + ".",
     ]
     for variant, title in (("interior", "interior blocks"), ("no_surface", f"interior blocks below the surface layer ({SURFACE_GRAINS:g} grains)")):
@@ -407,7 +417,7 @@ def markdown(record: dict[str, Any], interval: float) -> str:
                 for lag_ in LAGS
             ]
             lines.append(f"| {size} | {name} | " + " | ".join(f"{v:+.3g}" for v in values) + " |")
-    resolved = [size for size in record["sizes"] if float(size) >= RESOLVED_SIZE]
+    resolved = [size for size, entry in record["sizes"].items() if entry["resolved"]]
     lag_change = {
         k: max(
             abs(record["sizes"][size]["lags"][k]["interior"][name]["coefficient"] / record["sizes"][size]["lags"][LAGS[0]]["interior"][name]["coefficient"] - 1)
@@ -423,7 +433,8 @@ def markdown(record: dict[str, Any], interval: float) -> str:
     )
     lines += [
         "",
-        f"Largest relative change of a coefficient (sizes ≥ {RESOLVED_SIZE:g}, all forms) from the lag "
+        "Resolved sizes (the 95 % interval of every form excludes 0): " + ", ".join(resolved) + ". "
+        f"Largest relative change of a coefficient (resolved sizes, all forms) from the lag "
         f"{LAGS[0] * interval:.2f} s: "
         + ", ".join(f"{change:.1%} at {k * interval:.2f} s" for k, change in lag_change.items())
         + f". Leaving out the surface layer changes a coefficient by at most {surface_change:.1%}.",
