@@ -244,15 +244,15 @@ class ShearGravitySegregation(_GravityForm):
     Parameters
     ----------
     B : float
-        Dimensionless coefficient; 0.42 is the pooled fit to the DEM cell's
-        tracked intruders (``validation/results/dem_segregation.md``).
+        Dimensionless coefficient; 0.41 is the pooled fit to the DEM cell's
+        tracked intruders, five sizes (``validation/results/dem_segregation.md``).
     grain_size : float
         Mean grain diameter s̄, m.
     tilt : float
         Inclination of the base, degrees (gravity from :func:`popbal.fields.gravity.gravity_direction`).
     """
 
-    B: float = 0.42
+    B: float = 0.41
     grain_size: float = PAPER_GRAIN_SIZE
     tilt: float = PAPER_CELL_TILT
 
@@ -279,8 +279,8 @@ class PressureGravitySegregation(_GravityForm):
     Parameters
     ----------
     B : float
-        Dimensionless coefficient; 1.89 is the pooled fit to the DEM cell's tracked
-        intruders (the chute's rising intruders give 1.1).
+        Dimensionless coefficient; 1.79 is the pooled fit to the DEM cell's tracked
+        intruders, five sizes (the chute's rising intruders give 1.1).
     grain_size : float
         Mean grain diameter s̄, m.
     tilt : float
@@ -291,7 +291,7 @@ class PressureGravitySegregation(_GravityForm):
         Uniform solid fraction used when the field carries none; ``None`` requires the field's.
     """
 
-    B: float = 1.89
+    B: float = 1.79
     grain_size: float = PAPER_GRAIN_SIZE
     tilt: float = PAPER_CELL_TILT
     pressure_constant: float = 0.2
