@@ -125,11 +125,20 @@ def test_mean_size_follows_the_direction_where_kinetic_pressure_falls(
     assert np.all(sign * np.diff(state.select(4)[0]) > 0) and np.all(sign * np.diff(state.select(0)[0]) < 0)
 
 
+class DoubledSegregation(KineticStressSegregation):
+    """A closure that claims to conserve volume with the size factor 2(1 − f)."""
+
+    def size_factor(self, fraction):
+        return 2.0 * (1.0 - np.asarray(fraction))
+
+
 def test_closures_that_do_not_conserve_volume_are_refused(small_field: KinematicField) -> None:
     with pytest.raises(ValueError, match="does not conserve volume"):
         steady_mixture(small_field, [1.0, 2.0], [0.5, 0.5], segregation=ShearGravitySegregation())
     with pytest.raises(TypeError, match="segregation must be a segregation closure"):
         steady_mixture(small_field, [1.0, 2.0], [0.5, 0.5], segregation="higher")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="its size factor is not 1 − f"):
+        steady_mixture(small_field, [1.0, 2.0], [0.5, 0.5], segregation=DoubledSegregation())
     with pytest.raises(ValueError, match="unknown closure"):
         steady_mixture(small_field, [1.0, 2.0], [0.5, 0.5], closure="stratonovich")  # type: ignore[arg-type]
 

@@ -50,6 +50,12 @@ def mixture_parameters(
             "so it cannot drive a mixture; use a kinetic-stress form (KineticStressSegregation or "
             "DensityWeightedSegregation)"
         )
+    probe = np.array([0.25, 1.0, 4.0])
+    if not np.allclose(segregation.size_factor(probe), 1.0 - probe, rtol=0, atol=1e-14):
+        raise ValueError(
+            f"the segregation closure {segregation.name} conserves volume but its size factor is not 1 − f; "
+            "the mixture's pairwise exchange is written for g(f) = 1 − f"
+        )
     return MixtureParameters(
         require_positive("c (drag rate)", c),
         require_positive("tau (correlation time)", tau),

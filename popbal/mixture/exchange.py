@@ -187,15 +187,13 @@ class MixtureExchange:
         mu = self.inverse_sizes @ phi
         face_mu = g.lower_weight * mu[g.lower] + g.upper_weight * mu[g.upper]
         fraction, dfraction = scaling_fractions(self.params.scaling, self.inverse_sizes, face_mu)
-        segregation = self.params.segregation
-        driver = self.coefficient * g.driver[:, None]
-        base = g.bulk_velocity[:, None] + np.asarray(segregation.size_factor(fraction)) * driver
-        dbase = -dfraction * driver  # the size factor 1 − f (conserves_volume)
-        diffusivity, ddiffusivity = self._diffusivity(fraction, dfraction, g.pressure)
         ito = self.params.closure == "ito"
+        class_diffusion = self.params.diffusion == "class"
         if ito:
             cell_fraction, cell_dfraction = scaling_fractions(self.params.scaling, self.inverse_sizes, mu)
-            cell_d, cell_dd = (np.ascontiguousarray(x.T) for x in self._diffusivity(cell_fraction, cell_dfraction, g.cell_pressure))
+            cell_d, cell_dd = (
+                np.ascontiguousarray(x.T) for x in self._diffusivity(cell_fraction, cell_dfraction, g.cell_pressure)
+            )
         else:
             cell_d = cell_dd = np.zeros((0, 0))
         total = self.total_lower * phi.sum(axis=0)[g.lower] - self.total_upper * phi.sum(axis=0)[g.upper]
@@ -208,8 +206,9 @@ class MixtureExchange:
         gross = np.empty(self.n_classes)
         failed = exchange_faces(
             phi, g.lower, g.upper, g.length, g.spacing, g.lower_weight, g.upper_weight, total,
-            np.ascontiguousarray(base), np.ascontiguousarray(dbase), diffusivity, ddiffusivity,
-            ito, cell_d, cell_dd, guess, drift, a, b, flux_drift, mu_lower, mu_upper, balance, residual, gross,
+            g.bulk_velocity, g.driver, g.pressure, np.ascontiguousarray(fraction), np.ascontiguousarray(dfraction),
+            self.coefficient, self.params.tau, class_diffusion, ito, cell_d, cell_dd, guess,
+            drift, a, b, flux_drift, mu_lower, mu_upper, balance, residual, gross,
         )  # fmt: skip
         if failed:
             raise FloatingPointError(f"the common drift did not converge on {failed} faces")

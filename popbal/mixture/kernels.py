@@ -106,10 +106,14 @@ def exchange_faces(
     lower_weight: np.ndarray,
     upper_weight: np.ndarray,
     total: np.ndarray,
-    base: np.ndarray,
-    dbase: np.ndarray,
-    diffusivity: np.ndarray,
-    ddiffusivity: np.ndarray,
+    velocity: np.ndarray,
+    driver: np.ndarray,
+    pressure: np.ndarray,
+    fraction: np.ndarray,
+    dfraction: np.ndarray,
+    coefficient: float,
+    tau: float,
+    class_diffusion: bool,
     ito: bool,
     cell_diffusivity: np.ndarray,
     cell_ddiffusivity: np.ndarray,
@@ -126,10 +130,13 @@ def exchange_faces(
 ) -> int:  # pragma: no cover - compiled
     """Fluxes and Jacobian factors of the state ``phi`` (N, n_cells) on every face.
 
-    Inputs per face and class (n_faces, N): ``base = ū + û_k`` (m/s) and
-    ``dbase = ∂base/∂μ_f``, the face diffusivity ``D_k`` (m²/s) and ``∂D_k/∂μ_f``;
-    for ``ito`` also the cell diffusivities (N, n_cells) and their derivatives
-    with respect to the cell's μ. Writes the common drift W (n_faces,), the
+    Inputs per face: the bulk velocity ū, the segregation driver G and the
+    kinetic pressure p (n_faces,), and per face and class (n_faces, N) the
+    stress fraction ``f_k`` and ``∂f_k/∂μ_f``; the drift of class k is
+    ``ū + β (1 − f_k) G`` (β = ``coefficient``; the size factor ``1 − f`` of a
+    volume-conserving closure) and its diffusivity ``τ p f_k`` (class diffusion)
+    or ``τ p``. For ``ito`` also the cell diffusivities (N, n_cells) and their
+    derivatives with respect to the cell's μ. Writes the common drift W (n_faces,), the
     coefficients ``a, b`` (m/s), ``e = ∂flux/∂W``, the derivatives of the flux
     with respect to μ of the lower and upper cell (face interpolation included),
     their sums over the classes ``G_L, G_U, G_W`` (``balance``, (3, n_faces)),
@@ -142,6 +149,8 @@ def exchange_faces(
     phi_upper = np.empty(n)
     scale_lower = np.ones(n)
     scale_upper = np.ones(n)
+    base = np.empty(n)
+    diffusivity = np.empty(n)
     coefficients = np.empty((4, n))
     residual[:] = 0.0
     gross[:] = 0.0
@@ -150,17 +159,21 @@ def exchange_faces(
         lo = lower[f]
         up = upper[f]
         h = spacing[f]
+        push = coefficient * driver[f]
+        bulk = tau * pressure[f]
         for k in range(n):
             phi_lower[k] = phi[k, lo]
             phi_upper[k] = phi[k, up]
-            if ito and diffusivity[f, k] > 0.0:
-                scale_lower[k] = cell_diffusivity[k, lo] / diffusivity[f, k]
-                scale_upper[k] = cell_diffusivity[k, up] / diffusivity[f, k]
+            base[k] = velocity[f] + push * (1.0 - fraction[f, k])
+            diffusivity[k] = bulk * fraction[f, k] if class_diffusion else bulk
+            if ito and diffusivity[k] > 0.0:
+                scale_lower[k] = cell_diffusivity[k, lo] / diffusivity[k]
+                scale_upper[k] = cell_diffusivity[k, up] / diffusivity[k]
             else:
                 scale_lower[k] = 1.0
                 scale_upper[k] = 1.0
         w = face_drift(
-            phi_lower, phi_upper, base[f], diffusivity[f], scale_lower, scale_upper, h, total[f], guess[f], coefficients
+            phi_lower, phi_upper, base, diffusivity, scale_lower, scale_upper, h, total[f], guess[f], coefficients
         )
         if np.isnan(w):
             failed += 1
@@ -170,7 +183,9 @@ def exchange_faces(
         balance[1, f] = 0.0
         balance[2, f] = 0.0
         for k in range(n):
-            d = diffusivity[f, k]
+            d = diffusivity[k]
+            dbase = -push * dfraction[f, k]
+            ddiffusivity = bulk * dfraction[f, k] if class_diffusion else 0.0
             a, b, da, d_dD = coefficients[0, k], coefficients[1, k], coefficients[2, k], coefficients[3, k]
             sl = scale_lower[k]
             su = scale_upper[k]
@@ -178,11 +193,11 @@ def exchange_faces(
             pu = phi_upper[k]
             e = sl * da * pl - su * (da - 1.0) * pu
             if ito and d > 0.0:
-                m_face = e * dbase[f, k] + (sl * (d_dD - a / d) * pl - su * (d_dD - b / d) * pu) * ddiffusivity[f, k]
+                m_face = e * dbase + (sl * (d_dD - a / d) * pl - su * (d_dD - b / d) * pu) * ddiffusivity
                 m_lower = cell_ddiffusivity[k, lo] * a * pl / d
                 m_upper = -cell_ddiffusivity[k, up] * b * pu / d
             else:
-                m_face = e * dbase[f, k] + d_dD * (pl - pu) * ddiffusivity[f, k]
+                m_face = e * dbase + d_dD * (pl - pu) * ddiffusivity
                 m_lower = 0.0
                 m_upper = 0.0
             a *= sl
