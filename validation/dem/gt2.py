@@ -26,7 +26,7 @@ from popbal.io.atomic import write_text_atomic
 HERE = Path(__file__).resolve().parent
 RESULTS = HERE.parent / "results"
 #: Field runs (missing ones are skipped): the disk belt, the first GT2 run, the tuning runs, the GT2 intruder run.
-RUNS = ("field", "gt2_field", "gt2_roll", "gt2_tune2", "gt2_tune3", "gt2_s4.9")
+RUNS = ("field", "gt2_field", "gt2_roll", "gt2_tune2", "gt2_tune3", "gt2_s4.9", "gt2_s4.9b")
 
 
 def dem_field(run, **options):
@@ -65,7 +65,13 @@ def profile_shape(z: np.ndarray, profile: np.ndarray, lower: float = 0.05) -> di
     zg, pg = z[good], profile[good]
     k = int(np.argmin(pg))
     low = zg <= lower
+    ridge = int(np.argmax(np.where(low, pg, -np.inf)))
+    trough = ridge + int(np.argmin(pg[ridge:]))
     return {
+        "upper_minimum": float(pg[trough]),
+        "upper_minimum_z": float(zg[trough]),
+        "lower_maximum": float(pg[ridge]),
+        "lower_maximum_z": float(zg[ridge]),
         "lowest": float(pg[0]),
         "minimum": float(pg[k]),
         "minimum_z": float(zg[k]),
@@ -73,6 +79,50 @@ def profile_shape(z: np.ndarray, profile: np.ndarray, lower: float = 0.05) -> di
         "top_z": float(zg[-1]),
         "lower_slope": float(np.polyfit(zg[low], pg[low], 1)[0]),
     }
+
+
+def findings(rows: dict) -> list[str]:
+    """What the runs show, in sentences built from their numbers."""
+    lines = ["", "## What the runs show", ""]
+    first, tuned = rows.get("gt2_field"), [rows[n] for n in ("gt2_tune2", "gt2_tune3", "gt2_s4.9", "gt2_s4.9b") if n in rows]
+    if first and "gt2_roll" in rows:
+        roll = rows["gt2_roll"]
+        lines.append(
+            f"- Slip. With the grains' contacts (μ = 0.9, μ_r = 0.6) the GT2 belt slips (lowest row at "
+            f"{first['belt_slip']:.2f} of the belt speed): on 1 mm teeth LAMMPS's rolling-torque limit μ_r F_n R_eff "
+            "has R_eff = 0.43 mm (1.65 mm between two grains, 3.3 mm on a flat wall), and the teeth (1 mm gaps) are "
+            "too small for a disk to sit between them. Giving the belt contacts a flat wall's rolling limit "
+            f"(μ_r = {roll['belt_rolling_friction']:g}) alone raises the slip ratio only to {roll['belt_slip']:.2f}; "
+            "with friction μ = 3 on the belt as well (standing for the pentagons' vertices catching in the teeth) "
+            "it is " + ", ".join(f"{r['belt_slip']:.2f}" for r in tuned)
+            + f", the disk belt's {rows['field']['belt_slip']:.2f}: the bottom grains mostly slid over the teeth. "
+            "(The ratio is that of the lowest 4 mm row of cells, inside the bottom grains, whose speed falls "
+            "with height.)"
+        )
+    if tuned:
+        lines.append(
+            "- Tilt. The surface tilt against the base falls as the belt grips better (gt2_field "
+            f"{first['surface_tilt']:+.1f}°, gt2_roll {rows['gt2_roll']['surface_tilt']:+.1f}°"
+            + (f", gt2_tune2 {rows['gt2_tune2']['surface_tilt']:+.1f}° at 29.8°" if "gt2_tune2" in rows else "")
+            + "): the disks' dynamic angle of repose at this flux is below the paper's 29.8°. Setting the cell "
+            "tilt to it, as the paper did for its grains, gives "
+            + ", ".join(f"{n} {rows[n]['surface_tilt']:+.1f}°" for n in ("gt2_tune3", "gt2_s4.9", "gt2_s4.9b") if n in rows)
+            + f" at {tuned[-1]['tilt']:.1f}°."
+        )
+        shape = tuned[-1]["shape"]
+        name = [n for n in ("gt2_tune2", "gt2_tune3", "gt2_s4.9", "gt2_s4.9b") if n in rows][-1]
+        lines.append(
+            f"- K. Once the belt grips, K is lowest in the lowest row ({name}: p_k = {shape['lowest'] * 1e3:.2f}e-3 m²/s²), "
+            f"has a ridge of {shape['lower_maximum'] * 1e3:.2f}e-3 at z = {shape['lower_maximum_z'] * 1e3:.0f} mm, "
+            f"a shallow minimum of {shape['upper_minimum'] * 1e3:.2f}e-3 above it at {shape['upper_minimum_z'] * 1e3:.0f} mm and rises to "
+            f"{shape['top'] * 1e3:.2f}e-3 in the top row ({shape['top_z'] * 1e3:.0f} mm). The slipping first run's K was "
+            f"highest next to the belt ({first['shape']['lower_maximum'] * 1e3:.2f}e-3 at "
+            f"{first['shape']['lower_maximum_z'] * 1e3:.0f} mm) and lowest at mid-depth: grains sliding over the teeth "
+            "are agitated. K highest at the belt was a consequence of the slip; with the grip the profile has the "
+            "disk belt's ends (lowest at the belt, highest at the surface) with a ridge "
+            f"{shape['lower_maximum_z'] / 6.6e-3:.1f} grain diameters above the belt."
+        )
+    return lines
 
 
 def main() -> None:
@@ -134,8 +184,8 @@ def main() -> None:
         "the slope of a straight line through p_k over the lowest 50 mm; the relative L2 difference of p "
         "between the halves of the run over the bed (and that expected from the standard errors).",
         "",
-        "| run | p_k lowest row | min p_k (z mm) | p_k top row (z mm) | lowest / min | slope 0–50 mm (1e-3 m²/s² per 10 mm) | halves Δp (expected) |",
-        "|---|---|---|---|---|---|---|",
+        "| run | p_k lowest row | max p_k below 50 mm (z mm) | min p_k (z mm) | p_k top row (z mm) | lowest / min | slope 0–50 mm (1e-3 m²/s² per 10 mm) | halves Δp (expected) |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     profiles = {name: np.asarray(row["kinetic_pressure"]) for name, row in rows.items()}
     profiles["analytic"] = np.interp(heights, a_heights, analytic_p, right=np.nan)
@@ -144,7 +194,8 @@ def main() -> None:
         rows.get(name, record["analytic"])["shape"] = shape
         halves = f"{rows[name]['halves'][0]:.1%} ({rows[name]['halves'][1]:.1%})" if name in rows else "–"
         lines.append(
-            f"| {name} | {shape['lowest'] * 1e3:.2f} | {shape['minimum'] * 1e3:.2f} ({shape['minimum_z'] * 1e3:.0f}) | "
+            f"| {name} | {shape['lowest'] * 1e3:.2f} | {shape['lower_maximum'] * 1e3:.2f} ({shape['lower_maximum_z'] * 1e3:.0f}) | "
+            f"{shape['minimum'] * 1e3:.2f} ({shape['minimum_z'] * 1e3:.0f}) | "
             f"{shape['top'] * 1e3:.2f} ({shape['top_z'] * 1e3:.0f}) | {shape['lowest'] / shape['minimum']:.2f} | "
             f"{shape['lower_slope'] * 1e3 * 1e-2:+.2f} | {halves} |"
         )
@@ -159,6 +210,7 @@ def main() -> None:
             else:
                 cells = " | ".join(f"{rows[n][key][j]:+.3f}" for n in rows)
             lines.append(f"| {heights[j] * 1e3:.0f} | {cells} |")
+    lines += findings(rows)
     write_text_atomic(RESULTS / "dem_gt2.md", "\n".join(lines) + "\n")
     print(f"wrote {RESULTS / 'dem_gt2.md'}")
 
