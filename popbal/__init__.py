@@ -38,6 +38,9 @@ from popbal.io.run_folder import OutputFolderError, RunInterrupted
 from popbal.lagrangian import FTLEField, LagrangianIntruder, ftle, lagrangian_intruder
 from popbal.memory import InsufficientMemoryError
 from popbal.mixture import (
+    CheckpointMismatch,
+    LocalDistribution,
+    MixtureComposition,
     MixtureEvolution,
     MixturePDE,
     MixtureState,
@@ -84,6 +87,9 @@ __all__ = [
     "LagrangianIntruder",
     "ftle",
     "lagrangian_intruder",
+    "CheckpointMismatch",
+    "LocalDistribution",
+    "MixtureComposition",
     "MixtureEvolution",
     "MixturePDE",
     "MixtureState",

@@ -34,10 +34,11 @@ FIGURE_BYTES_PER_CELL = 120.0
 ITERATIVE_BYTES_PER_CELL = 2500.0
 #: Bytes per cell of the marker and FTLE interpolation tables (measured 1320 at 2e5 cells).
 LAGRANGIAN_BYTES_PER_CELL = 1500.0
-#: Steady mixture Newton solve: ``a k + b k²`` bytes per cell for k size classes
-#: (measured 5 640 for k = 2 and 14 900 for k = 4 at 1.2e4 cells; a = 1916, b = 452 rounded up).
-MIXTURE_BYTES_PER_CELL_AND_CLASS = 2000.0
-MIXTURE_BYTES_PER_CELL_AND_CLASS_PAIR = 500.0
+#: Steady mixture Newton solve: ``a + b k`` bytes per cell for k size classes (measured above the
+#: interpreter's baseline by ``validation/bench_mixture.py``: 126, 250, 554 and 1 591 MB for k = 4, 16,
+#: 64 and 256 on 12 400 cells, i.e. 10 200 … 128 000 B per cell; a and b bound every point).
+MIXTURE_BYTES_PER_CELL = 16_000.0
+MIXTURE_BYTES_PER_CELL_AND_CLASS = 700.0
 #: Bytes per LU non-zero including SuperLU's working memory (measured: 4.0 GB peak for
 #: 1.3e8 non-zeros at 1.6 million cells), and the fill per cell, 6 log₂ n (measured
 #: 13–82 non-zeros per cell from 744 to 1.6 million cells: this bounds it from above).
@@ -90,7 +91,7 @@ def task_memory_estimate(shape: tuple[int, int], task: Task = "steady", *, n_cla
         estimate += LAGRANGIAN_BYTES_PER_CELL * n_cells
     elif task == "mixture":
         k = n_classes
-        estimate += (MIXTURE_BYTES_PER_CELL_AND_CLASS * k + MIXTURE_BYTES_PER_CELL_AND_CLASS_PAIR * k**2) * n_cells
+        estimate += (MIXTURE_BYTES_PER_CELL + MIXTURE_BYTES_PER_CELL_AND_CLASS * k) * n_cells
     return float(estimate)
 
 
