@@ -1,6 +1,10 @@
 """The cell with a GT2-like belt against the cell with grain-sized belt disks and the analytic field (issue 12, item 4).
 
-    python validation/dem/run_cell.py gt2_field --belt gt2 --duration 40 --spin-up 20 --seed 1
+    python validation/dem/run_cell.py gt2_field --belt gt2 --duration 30 --spin-up 20 --seed 1                                   # 639 s wall
+    python validation/dem/run_cell.py gt2_roll  --belt gt2 --belt-rolling-friction 4.56 --duration 15 --spin-up 15 --seed 21      # 394 s
+    python validation/dem/run_cell.py gt2_tune2 --belt gt2 --belt-friction 3 --belt-rolling-friction 4.56 --duration 15 --spin-up 15 --seed 22   # 402 s
+    python validation/dem/run_cell.py gt2_tune3 --belt gt2 --belt-friction 3 --belt-rolling-friction 4.56 --tilt 24.5 --duration 15 --spin-up 15 --seed 23   # 366 s
+    (the intruder runs gt2_s4.9, gt2_s4.9b: see gt2_segregation.py)
     python validation/dem/gt2.py
 
 Writes ``validation/results/dem_gt2.{md,json}``: for each field run (``field``:
@@ -70,6 +74,7 @@ def profile_shape(z: np.ndarray, profile: np.ndarray, lower: float = 0.05) -> di
     return {
         "upper_minimum": float(pg[trough]),
         "upper_minimum_z": float(zg[trough]),
+        "monotonic_increasing": bool(np.all(np.diff(pg) > 0)),
         "lower_maximum": float(pg[ridge]),
         "lower_maximum_z": float(zg[ridge]),
         "lowest": float(pg[0]),
@@ -122,6 +127,19 @@ def findings(rows: dict) -> list[str]:
             "disk belt's ends (lowest at the belt, highest at the surface) with a ridge "
             f"{shape['lower_maximum_z'] / 6.6e-3:.1f} grain diameters above the belt."
         )
+    analytic = rows.get("analytic_shape")
+    if analytic:
+        lines.append(
+            "- The analytic default field (`perpetual_avalanche((124, 25))`) rises "
+            + ("monotonically " if analytic["monotonic_increasing"] else "")
+            + "from "
+            + f"{analytic['lowest'] * 1e3:.2f}e-3 at the belt to {analytic['top'] * 1e3:.2f}e-3 at {analytic['top_z'] * 1e3:.0f} mm: "
+            "the ends of the gripping GT2 cell's profile, without its ridge above the belt."
+        )
+    lines.append(
+        "- The segregation velocity of the 4.9 intruders on this field: `dem_gt2_segregation.md` "
+        "(`validation/dem/gt2_segregation.py`)."
+    )
     return lines
 
 
@@ -210,7 +228,7 @@ def main() -> None:
             else:
                 cells = " | ".join(f"{rows[n][key][j]:+.3f}" for n in rows)
             lines.append(f"| {heights[j] * 1e3:.0f} | {cells} |")
-    lines += findings(rows)
+    lines += findings({**rows, "analytic_shape": record["analytic"]["shape"]})
     write_text_atomic(RESULTS / "dem_gt2.md", "\n".join(lines) + "\n")
     print(f"wrote {RESULTS / 'dem_gt2.md'}")
 

@@ -1,7 +1,8 @@
 """The segregation velocity of s/s̄ = 4.9 intruders measured directly in the cell with the GT2-like belt (issue 12, item 4).
 
-    python validation/dem/run_cell.py gt2_s4.9 --belt gt2 --belt-rolling-friction 4.56 ... (see dem_gt2.md)
-    python validation/dem/gt2_segregation.py        # ≈ 1 min
+    python validation/dem/run_cell.py gt2_s4.9  --belt gt2 --belt-friction 3 --belt-rolling-friction 4.56 --tilt 24.5 --intruders 4.9:3 --duration 150 --spin-up 20 --seed 24   # 1528 s wall
+    python validation/dem/run_cell.py gt2_s4.9b --belt gt2 --belt-friction 3 --belt-rolling-friction 4.56 --tilt 24.5 --intruders 4.9:3 --duration 100 --spin-up 20 --seed 25   # 830 s wall
+    python validation/dem/gt2_segregation.py        # 10–20 s
 
 Reads ``validation/dem/runs/gt2_s4.9.npz``: one run that sampled both the
 kinematic field (with its three intruders in it) and the intruder tracks, and
@@ -19,7 +20,12 @@ layer), 95 % block bootstrap over 10 s stretches of the tracks, and the
 coefficient of each run (seed) and of each intruder alone. The GT2 field is
 that of its two intruder runs merged (the disk belt's intruder-free field
 run is used for its case, as in ``segregation.py``); the GT2 tracks are also
-regressed on the intruder-free 15 s field of ``gt2_tune3`` as a check.
+regressed on the intruder-free 15 s field of ``gt2_tune3`` as a check, and
+the disk belt's on its intruder runs' own fields. Besides the interior blocks
+and those below the surface layer, the fits are repeated on the blocks where
+(∇·K)_z < 0 (K falls upward, so that 'up' and 'towards higher K' disagree)
+and where it is > 0, and each kinetic-stress form is fitted together with
+the shear-rate gravity form (two coefficients, bootstrap intervals).
 """
 
 from __future__ import annotations
@@ -77,6 +83,14 @@ UNIT = 10.0
 N_BOOT = 200
 SURFACE_GRAINS = 2.0
 BOOTSTRAP_SEED = 49
+#: Pairs of forms fitted together (a kinetic-stress form and the shear-rate gravity form).
+COMBINED = (("kinetic_stress", "shear_gravity"), ("density_weighted", "shear_gravity"))
+VARIANTS = {
+    "interior": "interior blocks",
+    "no_surface": f"interior blocks below the surface layer ({SURFACE_GRAINS:g} grains)",
+    "k_falls_upward": "interior blocks where (∇·K)_z < 0 (K falls upward: 'up' and 'towards higher K' disagree)",
+    "k_rises_upward": "interior blocks where (∇·K)_z > 0",
+}
 UNITS = {"kinetic_stress": "s", "density_weighted": "s", "shear_gravity": "–", "pressure_gravity": "–"}
 
 
@@ -108,12 +122,27 @@ def observed(sums: Any, weights: np.ndarray | None, x_edges: np.ndarray, z_edges
     }
 
 
+def bootstrap_statistic(fits: dict[str, Any]) -> list[float]:
+    """What the bootstrap resamples: each form's β, the pairs' two β, the mean û_obs."""
+    return (
+        [fits[name]["coefficient"] for name in FORMS]
+        + [b for pair in COMBINED for b in fits[" + ".join(pair)]["coefficients"]]
+        + list(fits["mean_observed"])
+    )
+
+
 def fit_forms(sums: Any, weights: np.ndarray | None, mask: np.ndarray, x_edges: np.ndarray, z_edges: np.ndarray, f: float, tau: float) -> dict[str, Any]:
     """Each form alone on û_obs, and jointly with ∇ln P on w − ū (D free)."""
     blocks = observed(sums, weights, x_edges, z_edges, f, tau)
     w = np.where(mask.ravel(), blocks["count"], 0.0)
     good = (w > 0) & np.all(np.isfinite(blocks["target"]), axis=1)
-    out: dict[str, Any] = {"mean_observed": np.average(blocks["target"][good], axis=0, weights=w[good]).tolist()}
+    out: dict[str, Any] = {
+        "mean_observed": np.average(blocks["target"][good], axis=0, weights=w[good]).tolist(),
+        "samples": float(w[good].sum()),
+    }
+    for pair in COMBINED:
+        both = fit_through_origin(blocks["target"], [blocks["features"][:, 2 * FORMS.index(n) : 2 * FORMS.index(n) + 2] for n in pair], w)
+        out[" + ".join(pair)] = {"coefficients": both.coefficients.tolist(), "r2": both.r2, "r2_uncentred": both.r2_uncentred}
     for k, name in enumerate(FORMS):
         feature = blocks["features"][:, 2 * k : 2 * k + 2]
         fit = fit_through_origin(blocks["target"], [feature], w)
@@ -153,6 +182,13 @@ def analyse(field_names: tuple[str, ...], run_names: tuple[str, ...], rng: np.ra
     arrays = np.concatenate([np.stack([ux, uz, field.kinetic_pressure])] + [closures[name] for name in FORMS])
     x_edges, z_edges = coarse_edges(grid.x_edges, BLOCK), coarse_edges(grid.z_edges, BLOCK)
     masks = block_masks(field, report, x_edges, z_edges, diameter)
+    # where (∇·K)_z, averaged over the block's bed cells, points down (K falls upward) or up
+    nbx, nbz = x_edges.size - 1, z_edges.size - 1
+    driver = np.where(grid.mask, closures["kinetic_stress"][1], 0.0)[: nbx * BLOCK, : nbz * BLOCK]
+    cells = grid.mask[: nbx * BLOCK, : nbz * BLOCK].reshape(nbx, BLOCK, nbz, BLOCK).sum(axis=(1, 3))
+    block_z = driver.reshape(nbx, BLOCK, nbz, BLOCK).sum(axis=(1, 3)) / np.maximum(cells, 1)
+    masks["k_falls_upward"] = masks["interior"] & (block_z < 0)
+    masks["k_rises_upward"] = masks["interior"] & (block_z > 0)
     tracks, interval = [], None
     for name in run_names:
         run = load_run(RUNS / f"{name}.npz")
@@ -193,10 +229,15 @@ def analyse(field_names: tuple[str, ...], run_names: tuple[str, ...], rng: np.ra
             if lag == MAIN_LAG:
                 draws = unit_bootstrap(
                     [sums.counts.shape[0]],
-                    lambda weights: [fit_forms(sums, weights[0], mask, x_edges, z_edges, f, tau)[n]["coefficient"] for n in FORMS],
+                    lambda weights: bootstrap_statistic(fit_forms(sums, weights[0], mask, x_edges, z_edges, f, tau)),
                     N_BOOT,
                     rng,
                 )
+                for k, pair in enumerate(COMBINED):
+                    columns_ = draws[:, len(FORMS) + 2 * k : len(FORMS) + 2 * k + 2]
+                    fits[" + ".join(pair)]["intervals"] = np.percentile(columns_, [2.5, 97.5], axis=0).T.tolist()
+                observed_draws = draws[:, len(FORMS) + 2 * len(COMBINED) :]
+                fits["mean_observed_interval"] = np.percentile(observed_draws, [2.5, 97.5], axis=0).T.tolist()
                 # each intruder (GT2: three in one run) or each run (disks: one intruder each) alone
                 track_of_unit = np.zeros(samples.n_units, int)
                 track_of_unit[samples.unit] = samples.track
@@ -213,6 +254,14 @@ def analyse(field_names: tuple[str, ...], run_names: tuple[str, ...], rng: np.ra
                     ]
             result[variant] = fits
         entry["lags"][lag] = result
+    xc, zc = 0.5 * (x_edges[1:] + x_edges[:-1]), 0.5 * (z_edges[1:] + z_edges[:-1])
+    where = np.nonzero(masks["k_falls_upward"])
+    entry["k_falls_upward_blocks"] = {
+        "n": int(where[0].size),
+        "x": xc[where[0]].tolist(),
+        "z": zc[where[1]].tolist(),
+        "share_in_middle_60": float(np.mean((xc[where[0]] > 0.2 * x_edges[-1]) & (xc[where[0]] < 0.8 * x_edges[-1]))) if where[0].size else 0.0,
+    }
     entry["field"] = {
         "surface_tilt": report.surface_tilt,
         "belt_slip": report.belt_slip,
@@ -280,7 +329,7 @@ def markdown(record: dict[str, Any]) -> str:
             f"{'–' if entry['near_contact_fraction'] is None else format(entry['near_contact_fraction'], '.1%')} | "
             f"{d[0]:.2e}, {d[1]:.2e} | {entry['tau']:.3f} |"
         )
-    for variant, title in (("interior", "interior blocks"), ("no_surface", f"interior blocks below the surface layer ({SURFACE_GRAINS:g} grains)")):
+    for variant, title in VARIANTS.items():
         lines += [
             "",
             f"## Coefficients on the {title}, lag {MAIN_LAG * interval:.2f} s",
@@ -300,6 +349,26 @@ def markdown(record: dict[str, Any]) -> str:
                     f"{', '.join(f'{b:+.3g}' for b in fit['per_track'])} | {inverse} | "
                     f"{fit['r2']:.3f} | {fit['r2_uncentred']:.3f} | {fit['joint_coefficient']:+.3g} | {fit['joint_minus_D']:+.2e} | {fit['n_blocks']} |"
                 )
+        lines.append("")
+        for case, entry in record["cases"].items():
+            fits = entry["lags"][MAIN_LAG][variant]
+            (lx, hx), (lz, hz) = fits["mean_observed_interval"]
+            mx, mz = fits["mean_observed"]
+            pairs = "; ".join(
+                f"{' + '.join(pair)}: β = "
+                + ", ".join(
+                    f"{b:+.3g} [{lo:+.3g}, {hi:+.3g}]"
+                    for b, (lo, hi) in zip(fits[" + ".join(pair)]["coefficients"], fits[" + ".join(pair)]["intervals"])
+                )
+                + f", R² {fits[' + '.join(pair)]['r2']:.3f} (uncentred {fits[' + '.join(pair)]['r2_uncentred']:.3f})"
+                for pair in COMBINED
+            )
+            kx, kz = fits["kinetic_stress"]["mean_feature"]
+            lines.append(
+                f"- {case}: {fits['samples']:.0f} samples; mean û_obs = ({mx * 1e3:+.1f} [{lx * 1e3:+.1f}, {hx * 1e3:+.1f}], "
+                f"{mz * 1e3:+.1f} [{lz * 1e3:+.1f}, {hz * 1e3:+.1f}]) mm/s, mean (1 − f)∇·K = ({kx:+.4f}, {kz:+.4f}) m/s²; "
+                f"two forms together: {pairs}."
+            )
     lines += [
         "",
         "Sample-weighted mean of û_obs over the interior blocks (mm/s, x and z): "
@@ -368,14 +437,55 @@ def findings(record: dict[str, Any]) -> list[str]:
                 f"{agree} of {len(tracks)} intruders alone"
             )
         lines.append(f"- {case}: " + "; ".join(parts) + ".")
+    pair = " + ".join(COMBINED[0])
+    for case, entry in record["cases"].items():
+        fits = entry["lags"][MAIN_LAG]
+        alone = fits["interior"]["kinetic_stress"]
+        joint = fits["interior"][pair]
+        down = fits["k_falls_upward"]
+        (lz, hz) = down["mean_observed_interval"][1]
+        lines.append(
+            f"- {case}, kinetic stress: alone β = {alone['coefficient']:+.3g} [{alone['interval'][0]:+.3g}, "
+            f"{alone['interval'][1]:+.3g}] ({sign_word(alone['interval'])}); fitted together with shear_gravity "
+            f"β = {joint['coefficients'][0]:+.3g} [{joint['intervals'][0][0]:+.3g}, {joint['intervals'][0][1]:+.3g}] "
+            f"({sign_word(joint['intervals'][0])}), shear_gravity {joint['coefficients'][1]:+.3g} "
+            f"[{joint['intervals'][1][0]:+.3g}, {joint['intervals'][1][1]:+.3g}]; on the {down['kinetic_stress']['n_blocks']} "
+            f"blocks where K falls upward (block centres at z = {min(entry['k_falls_upward_blocks']['z']) * 1e3:.0f}–"
+            f"{max(entry['k_falls_upward_blocks']['z']) * 1e3:.0f} mm, median {np.median(entry['k_falls_upward_blocks']['z']) * 1e3:.0f} mm, "
+            f"{entry['k_falls_upward_blocks']['share_in_middle_60']:.0%} in the middle 60 % of the cell; "
+            f"(1 − f)(∇·K)_z = {down['kinetic_stress']['mean_feature'][1]:+.4f} m/s² on average where the intruders are) "
+            f"the intruders move up at {down['mean_observed'][1] * 1e3:+.1f} [{lz * 1e3:+.1f}, {hz * 1e3:+.1f}] mm/s and "
+            f"the kinetic-stress β alone is {down['kinetic_stress']['coefficient']:+.3g} "
+            f"[{down['kinetic_stress']['interval'][0]:+.3g}, {down['kinetic_stress']['interval'][1]:+.3g}] "
+            f"({sign_word(down['kinetic_stress']['interval'])}), shear_gravity {down['shear_gravity']['coefficient']:+.3g} "
+            f"[{down['shear_gravity']['interval'][0]:+.3g}, {down['shear_gravity']['interval'][1]:+.3g}]."
+        )
+    def confounded(case: str) -> bool:
+        """Kinetic stress alone positive, beside the gravity form negative, and a rise where K falls upward."""
+        fits = record["cases"][case]["lags"][MAIN_LAG]
+        alone = fits["interior"]["kinetic_stress"]["interval"]
+        joint = fits["interior"][pair]["intervals"][0]
+        rise = fits["k_falls_upward"]["mean_observed_interval"][1]
+        return alone[0] > 0 and joint[1] < 0 and rise[0] > 0
+
     if "gt2" in record["cases"]:
-        fit = record["cases"]["gt2"]["lags"][MAIN_LAG]["interior"]["kinetic_stress"]
-        word = sign_word(fit["interval"])
-        meaning = {
-            "positive": "with the GT2 belt too, large intruders move towards higher K (the sign measured with the disk belt)",
-            "negative": "with the GT2 belt, large intruders move towards lower K: the sign measured with the disk belt reverses",
-        }.get(word, "the GT2 run does not resolve the sign of the kinetic-stress coefficient")
-        lines.append(f"- Kinetic-stress form on the GT2 cell's own field: {word}; {meaning}.")
+        alone = record["cases"]["gt2"]["lags"][MAIN_LAG]["interior"]["kinetic_stress"]["interval"]
+        if confounded("gt2"):
+            also = ", as with the disk belt," if "disks" in record["cases"] and confounded("disks") else ""
+            verdict = (
+                f"With the GT2 belt{also} the kinetic-stress form alone has the positive sign "
+                "(large → higher K), but only because K and 'up' point the same way over most of the visited "
+                "blocks: where K falls upward the intruders still rise, and fitted beside the gravity form the "
+                "kinetic-stress coefficient is negative. The drift is 'up, against gravity, with the shear rate', "
+                "not 'towards higher K'."
+            )
+        elif alone[0] > 0:
+            verdict = "With the GT2 belt the kinetic-stress form alone has the positive sign (large → higher K)."
+        elif alone[1] < 0:
+            verdict = "With the GT2 belt the kinetic-stress form alone has the negative sign (large → lower K)."
+        else:
+            verdict = "The GT2 runs do not resolve the sign of the kinetic-stress form."
+        lines.append(f"- Conclusion: {verdict}")
     return lines
 
 
