@@ -208,7 +208,8 @@ def _field(
         stats["Kzz"],
         mask,
         metadata=metadata,
-        solid_fraction=np.where(mask, coverage, 1.0),
+        # overlapping disks can cover a cell centre twice in a frame: coverage may exceed 1 by a little
+        solid_fraction=np.where(mask, np.clip(coverage, np.finfo(float).tiny, 1.0), 1.0),
     )
 
 
