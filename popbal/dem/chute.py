@@ -27,18 +27,16 @@ from __future__ import annotations
 
 import math
 import os
-import tempfile
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from tqdm.auto import tqdm
 
 from popbal.checks import require_positive
 from popbal.dem.cell import GRAVITY, IntruderSet, _intruder_set, require_granular_parameters
-from popbal.dem.run import RunSamples, advance, atoms, load_lammps, read_deck
+from popbal.dem.run import RunSamples, advance, atoms, lammps_session, run_spin_up
 from popbal.dem.sampling import piv_samples
 from popbal.dem.script import BELT as BASE
 from popbal.dem.script import BULK, INTRUDER, contact_model
@@ -494,75 +492,61 @@ def run_chute(
     n_frames = max(round(duration / (steps_per_sample * chute.timestep)), 2)
     x_edges, z_edges = chute_edges(chute)
     n_cells = (x_edges.size - 1) * (z_edges.size - 1)
-    lammps = load_lammps()
-    with tempfile.TemporaryDirectory(prefix="popbal-chute-") as scratch:
-        workdir = Path(directory) if directory is not None else Path(scratch)
-        write_chute_input(chute, workdir)
-        start = time.perf_counter()
-        lmp = lammps(cmdargs=["-log", str(workdir / "log.lammps"), "-screen", "none"])
-        try:
-            n_atoms = read_deck(lmp, workdir, CHUTE_INPUT)
-            bar = tqdm(
-                total=spin_up + duration,
-                disable=not progress,
-                desc="chute flow",
-                unit="s",
-                unit_scale=True,
+    start = time.perf_counter()
+    session = lammps_session(
+        lambda workdir: write_chute_input(chute, workdir), CHUTE_INPUT, directory, "popbal-chute-",
+        spin_up + duration, "chute flow", progress,
+    )
+    with session as (lmp, n_atoms, bar):
+        done = spin_steps = round(spin_up / chute.timestep)
+        spin_velocity = []
+
+        def record_bulk_velocity() -> None:
+            kinds, v = atoms(lmp, ("type", "v"))
+            spin_velocity.append(float(v[kinds == BULK, 0].mean()))
+
+        run_spin_up(lmp, spin_steps, n_atoms, chute.timestep, bar, record_bulk_velocity)
+        if chute.n_intruders:
+            for command in RELEASE:
+                lmp.command(command)
+            lmp.command("run 0 post no")  # set up without the tether
+        halves = (
+            (EnsembleAccumulator(n_cells), EnsembleAccumulator(n_cells))
+            if sample_field
+            else None
+        )
+        positions = np.zeros((n_frames, chute.n_intruders, 2), np.float32)
+        bulk_velocity = np.zeros(n_frames)
+        bulk_energy = np.zeros(n_frames)
+        for frame in range(n_frames):
+            done = advance(
+                lmp, steps_per_sample, max(done, 1), n_atoms, chute.timestep, bar
             )
-            spin_steps = round(spin_up / chute.timestep)
-            chunk = max(round(1.0 / chute.timestep), 1)
-            done = 0
-            spin_velocity = []
-            while done < spin_steps:
-                done = advance(
-                    lmp, min(chunk, spin_steps - done), done, n_atoms, chute.timestep, bar
-                )
-                kinds, v = atoms(lmp, ("type", "v"))
-                spin_velocity.append(float(v[kinds == BULK, 0].mean()))
-            if chute.n_intruders:
-                for command in RELEASE:
-                    lmp.command(command)
-                lmp.command("run 0 post no")  # set up without the tether
-            halves = (
-                (EnsembleAccumulator(n_cells), EnsembleAccumulator(n_cells))
-                if sample_field
-                else None
+            ids, kinds, radius, x, v, omega = atoms(
+                lmp, ("id", "type", "radius", "x", "v", "omega")
             )
-            positions = np.zeros((n_frames, chute.n_intruders, 2), np.float32)
-            bulk_velocity = np.zeros(n_frames)
-            bulk_energy = np.zeros(n_frames)
-            for frame in range(n_frames):
-                done = advance(
-                    lmp, steps_per_sample, max(done, 1), n_atoms, chute.timestep, bar
+            xz = x[:, :2] - np.array([0.0, chute.base_top])
+            rows = np.flatnonzero(kinds == INTRUDER)
+            positions[frame] = xz[rows[np.argsort(ids[rows])]]
+            bulk = kinds == BULK
+            bulk_velocity[frame] = v[bulk, 0].mean()
+            bulk_energy[frame] = (v[bulk, :2] ** 2).sum(axis=1).mean()
+            if halves is not None:
+                moving = kinds != BASE
+                samples = piv_samples(
+                    x_edges,
+                    z_edges,
+                    *periodic_images(
+                        xz[moving],
+                        v[moving, :2],
+                        omega[moving, 2],
+                        radius[moving],
+                        chute.width,
+                    ),
                 )
-                ids, kinds, radius, x, v, omega = atoms(
-                    lmp, ("id", "type", "radius", "x", "v", "omega")
-                )
-                xz = x[:, :2] - np.array([0.0, chute.base_top])
-                rows = np.flatnonzero(kinds == INTRUDER)
-                positions[frame] = xz[rows[np.argsort(ids[rows])]]
-                bulk = kinds == BULK
-                bulk_velocity[frame] = v[bulk, 0].mean()
-                bulk_energy[frame] = (v[bulk, :2] ** 2).sum(axis=1).mean()
-                if halves is not None:
-                    moving = kinds != BASE
-                    samples = piv_samples(
-                        x_edges,
-                        z_edges,
-                        *periodic_images(
-                            xz[moving],
-                            v[moving, :2],
-                            omega[moving, 2],
-                            radius[moving],
-                            chute.width,
-                        ),
-                    )
-                    halves[0 if 2 * frame < n_frames else 1].add(*samples)
-            bar.close()
-            version = int(lmp.version())
-        finally:
-            lmp.close()
-        wall = time.perf_counter() - start
+                halves[0 if 2 * frame < n_frames else 1].add(*samples)
+        version = int(lmp.version())
+    wall = time.perf_counter() - start
     return ChuteRun(
         times=(np.arange(1, n_frames + 1) * steps_per_sample) * chute.timestep,
         x_edges=x_edges,

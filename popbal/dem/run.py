@@ -19,6 +19,8 @@ import os
 import sys
 import tempfile
 import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -193,56 +195,39 @@ def run_cell(
         x_edges, z_edges = default_edges(cell)
     x_edges, z_edges = np.asarray(x_edges, float), np.asarray(z_edges, float)
     n_cells = (x_edges.size - 1) * (z_edges.size - 1)
-    lammps = load_lammps()
-    with tempfile.TemporaryDirectory(prefix="popbal-dem-") as scratch:
-        workdir = Path(directory) if directory is not None else Path(scratch)
-        write_input(cell, workdir)
-        start = time.perf_counter()
-        lmp = lammps(cmdargs=["-log", str(workdir / "log.lammps"), "-screen", "none"])
-        try:
-            n_atoms = read_deck(lmp, workdir, INPUT_NAME)
-            bar = tqdm(
-                total=spin_up + duration,
-                disable=not progress,
-                desc="DEM flow",
-                unit="s",
-                unit_scale=True,
+    start = time.perf_counter()
+    session = lammps_session(
+        lambda workdir: write_input(cell, workdir), INPUT_NAME, directory, "popbal-dem-",
+        spin_up + duration, "DEM flow", progress,
+    )
+    with session as (lmp, n_atoms, bar):
+        done = spin_steps = round(spin_up / cell.timestep)
+        run_spin_up(lmp, spin_steps, n_atoms, cell.timestep, bar)
+        halves = (
+            (EnsembleAccumulator(n_cells), EnsembleAccumulator(n_cells))
+            if sample_field
+            else None
+        )
+        positions = np.zeros((n_frames, cell.n_intruders, 2), np.float32)
+        for frame in range(n_frames):
+            done = advance(
+                lmp, steps_per_sample, done, n_atoms, cell.timestep, bar
             )
-            spin_steps = round(spin_up / cell.timestep)
-            chunk = max(round(1.0 / cell.timestep), 1)
-            done = 0
-            while done < spin_steps:
-                done = advance(
-                    lmp, min(chunk, spin_steps - done), done, n_atoms, cell.timestep, bar
+            kinds, radius, xz, v, omega, intruder_rows = _snapshot(lmp, cell)
+            positions[frame] = xz[intruder_rows]
+            if halves is not None:
+                grains = kinds != BELT
+                samples = piv_samples(
+                    x_edges,
+                    z_edges,
+                    xz[grains],
+                    v[grains],
+                    omega[grains],
+                    radius[grains],
                 )
-            halves = (
-                (EnsembleAccumulator(n_cells), EnsembleAccumulator(n_cells))
-                if sample_field
-                else None
-            )
-            positions = np.zeros((n_frames, cell.n_intruders, 2), np.float32)
-            for frame in range(n_frames):
-                done = advance(
-                    lmp, steps_per_sample, done, n_atoms, cell.timestep, bar
-                )
-                kinds, radius, xz, v, omega, intruder_rows = _snapshot(lmp, cell)
-                positions[frame] = xz[intruder_rows]
-                if halves is not None:
-                    grains = kinds != BELT
-                    samples = piv_samples(
-                        x_edges,
-                        z_edges,
-                        xz[grains],
-                        v[grains],
-                        omega[grains],
-                        radius[grains],
-                    )
-                    halves[0 if 2 * frame < n_frames else 1].add(*samples)
-            bar.close()
-            version = int(lmp.version())
-        finally:
-            lmp.close()
-        wall = time.perf_counter() - start
+                halves[0 if 2 * frame < n_frames else 1].add(*samples)
+        version = int(lmp.version())
+    wall = time.perf_counter() - start
     ratios = np.array(
         [item.size_ratio for item in cell.intruders for _ in range(item.count)],
         dtype=float,
@@ -263,6 +248,66 @@ def run_cell(
         atom_steps_per_second=n_atoms * done / wall,
         input_deck=input_deck(cell),
     )
+
+
+@contextmanager
+def lammps_session(
+    write: Callable[[Path], object],
+    input_name: str,
+    directory: str | os.PathLike | None,
+    prefix: str,
+    total: float,
+    description: str,
+    progress: bool,
+) -> Iterator[tuple[Any, int, tqdm]]:
+    """A LAMMPS instance that has read its deck, with a progress bar in seconds of flow.
+
+    Parameters
+    ----------
+    write : callable
+        Writes the deck and its data files into the folder it is given.
+    input_name : str
+        File name of the deck in that folder.
+    directory : path-like, optional
+        Where the deck, data file and log go; a temporary directory by default.
+    prefix : str
+        Prefix of the temporary directory.
+    total : float
+        Seconds of flow the bar counts to.
+    description : str
+        Label of the bar.
+    progress : bool
+        Show the bar.
+
+    Yields
+    ------
+    (lammps, int, tqdm)
+        The instance, its number of atoms and the bar; the instance is closed on exit.
+    """
+    lammps = load_lammps()
+    with tempfile.TemporaryDirectory(prefix=prefix) as scratch:
+        workdir = Path(directory) if directory is not None else Path(scratch)
+        write(workdir)
+        lmp = lammps(cmdargs=["-log", str(workdir / "log.lammps"), "-screen", "none"])
+        try:
+            n_atoms = read_deck(lmp, workdir, input_name)
+            bar = tqdm(total=total, disable=not progress, desc=description, unit="s", unit_scale=True)
+            yield lmp, n_atoms, bar
+            bar.close()
+        finally:
+            lmp.close()
+
+
+def run_spin_up(
+    lmp: Any, steps: int, n_atoms: int, timestep: float, bar: tqdm, after_each_second: Callable[[], None] | None = None
+) -> None:
+    """Run ``steps`` steps of spin-up in chunks of one second of flow, calling ``after_each_second`` after each."""
+    chunk = max(round(1.0 / timestep), 1)
+    done = 0
+    while done < steps:
+        done = advance(lmp, min(chunk, steps - done), done, n_atoms, timestep, bar)
+        if after_each_second is not None:
+            after_each_second()
 
 
 def read_deck(lmp, workdir: Path, input_name: str) -> int:
