@@ -22,8 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
-import popbal.dem.field as dem_field_module
 from popbal.dem import load_run
+from popbal.dem.field import dem_field
 from popbal.fields.perpetual_avalanche import perpetual_avalanche
 from popbal.io.atomic import write_text_atomic
 
@@ -31,26 +31,6 @@ HERE = Path(__file__).resolve().parent
 RESULTS = HERE.parent / "results"
 #: Field runs (missing ones are skipped): the disk belt, the first GT2 run, the tuning runs, the GT2 intruder run.
 RUNS = ("field", "gt2_field", "gt2_roll", "gt2_tune2", "gt2_tune3", "gt2_s4.9", "gt2_s4.9b")
-
-
-def dem_field(run, **options):
-    """:func:`popbal.dem.field.dem_field` with the coverage clipped to 1 where it becomes the solid fraction.
-
-    A cell centre inside the overlap of two touching disks is sampled by both
-    (:mod:`popbal.dem.sampling`), so the coverage of a cell pressed hard against
-    a wall can exceed 1 slightly (1.007 in one corner cell of ``gt2_field``),
-    which :class:`popbal.fields.KinematicField` refuses as a solid fraction.
-    """
-    original = dem_field_module._field
-
-    def clipped(run_, stats, mask, coverage, metadata=None):
-        return original(run_, stats, mask, np.minimum(coverage, 1.0), metadata)
-
-    dem_field_module._field = clipped
-    try:
-        return dem_field_module.dem_field(run, **options)
-    finally:
-        dem_field_module._field = original
 
 
 def middle_profile(field, values: np.ndarray) -> np.ndarray:

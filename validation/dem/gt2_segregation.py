@@ -40,10 +40,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from gt2 import dem_field  # the coverage clipped to 1 (see there)
 
 from popbal.dem import load_run
-from popbal.dem.field import merged_ensemble
+from popbal.dem.field import dem_field, merged_ensemble
 from popbal.dem.segregation import (
     FORMS,
     block_sums,
