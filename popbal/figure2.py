@@ -20,7 +20,6 @@ from typing import Any
 
 import numpy as np
 
-from popbal.fields.differences import cell_derivative
 from popbal.fields.kinematic import KinematicField
 from popbal.io.metadata import METADATA_NAME, metadata_json
 from popbal.plotting import new_figure, save_figure
@@ -34,24 +33,10 @@ FIGURE2_PANELS: tuple[tuple[str, str, str, str, bool], ...] = (
 )
 
 
-def shear_rate_magnitude(field: KinematicField) -> np.ndarray:
-    """``|γ̇|`` of the cell-centred mean velocity, 1/s, shape (nx, nz); zero outside the mask.
-
-    Derivatives are central between active neighbours and one-sided at walls and
-    mask edges (:func:`popbal.fields.differences.cell_derivative`).
-    """
-    grid = field.grid
-    ux, uz = field.cell_velocity
-    dux_dx, dux_dz = cell_derivative(ux, grid, 0), cell_derivative(ux, grid, 1)
-    duz_dx, duz_dz = cell_derivative(uz, grid, 0), cell_derivative(uz, grid, 1)
-    rate = np.sqrt((dux_dx - duz_dz) ** 2 + (dux_dz + duz_dx) ** 2)
-    return np.where(grid.mask, rate, 0.0)
-
-
 def figure2_fields(field: KinematicField) -> dict[str, np.ndarray]:
     """The four quantities of fig. 2, each (nx, nz), keyed by the stems of :data:`FIGURE2_PANELS`."""
     ux, uz = field.cell_velocity
-    return {"u_x": ux, "u_z": uz, "shear_rate": shear_rate_magnitude(field), "kinetic_pressure": field.kinetic_pressure}
+    return {"u_x": ux, "u_z": uz, "shear_rate": field.shear_rate, "kinetic_pressure": field.kinetic_pressure}
 
 
 def write_figure2(

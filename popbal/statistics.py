@@ -48,3 +48,27 @@ def density_summary(grid: RectilinearGrid, density: np.ndarray, radius: float = 
         "mass_within_3cm": mass_within(grid, density, peak, radius),
         "total_probability": grid.integrate(density),
     }
+
+
+def middle_profile(grid: RectilinearGrid, values: np.ndarray, middle: float = 0.6) -> np.ndarray:
+    """Mean of cell values over the active cells of the middle ``middle`` of the cell's length, per row.
+
+    The profile across the bed away from the end walls (e.g. p_k(z) of a
+    perpetual avalanche), shape (nz,), NaN in rows without active cells there.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> grid = RectilinearGrid.uniform((10, 2), 1.0, 1.0)
+    >>> middle_profile(grid, np.outer(np.arange(10.0), [1.0, 2.0])).tolist()
+    [4.5, 9.0]
+    """
+    if not 0 < middle <= 1:
+        raise ValueError(f"middle must lie in (0, 1], got {middle!r}")
+    nx = grid.shape[0]
+    margin = 0.5 * (1.0 - middle)
+    columns = slice(int(margin * nx + 1e-9), int((1.0 - margin) * nx + 1e-9))  # 1e-9: round-off of 0.5 (1 − 0.6)
+    mask = grid.mask[columns]
+    count = mask.sum(axis=0)
+    total = np.where(mask, values[columns], 0.0).sum(axis=0)
+    return np.divide(total, count, out=np.full(grid.shape[1], np.nan), where=count > 0)

@@ -12,7 +12,7 @@ import popbal
 import popbal.cli
 from popbal.commands import figure2, run, show
 from popbal.fields.projection import ProjectionWarning
-from popbal.figure2 import shear_rate_magnitude, write_figure2
+from popbal.figure2 import write_figure2
 from popbal.io import save_field, write_grid_vtu
 from popbal.io.run_folder import MANIFEST_NAME, read_manifest
 from popbal.render import panel_arrays, render_file
@@ -94,7 +94,7 @@ def test_shear_rate_of_an_analytic_cellular_flow() -> None:
     exact = np.hypot(
         2 * A * kx * kz * np.cos(kx * x) * np.cos(kz * z), A * (kx**2 - kz**2) * np.sin(kx * x) * np.sin(kz * z)
     )
-    rate = shear_rate_magnitude(field)
+    rate = field.shear_rate
     interior = (slice(2, -2), slice(2, -2))  # one-sided differences at the walls are first order
     assert np.max(np.abs(rate - exact)[interior]) < 0.01 * exact.max()  # O(h²) central differences
 

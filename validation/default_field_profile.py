@@ -23,6 +23,7 @@ from scipy.optimize import least_squares
 from popbal.fields.perpetual_avalanche import SPECIFICATION_PRESSURE, PerpetualAvalancheParameters, kinetic_pressure
 from popbal.io import load_field
 from popbal.io.atomic import write_text_atomic
+from popbal.statistics import middle_profile
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -54,16 +55,6 @@ def fit(field, depth: float) -> tuple[PerpetualAvalancheParameters, float]:
     p_b, p_s, decay, beta = np.exp(solution.x[0]), np.exp(solution.x[1]), np.exp(solution.x[2]), solution.x[3]
     rms = float(np.sqrt(np.mean(solution.fun**2)))
     return PerpetualAvalancheParameters(L=base.L, H=base.H, p_b=p_b, p_s=p_s, pressure_decay=decay, beta=beta), rms
-
-
-def middle_profile(field, values: np.ndarray) -> np.ndarray:
-    """Mean over the bed cells of the middle 60 % of the cell, per row (NaN where none)."""
-    nx = field.shape[0]
-    middle = slice(int(0.2 * nx), int(0.8 * nx))
-    mask = field.mask[middle]
-    count = mask.sum(axis=0)
-    total = np.where(mask, values[middle], 0.0).sum(axis=0)
-    return np.divide(total, count, out=np.full(field.shape[1], np.nan), where=count > 0)
 
 
 def main() -> None:
@@ -101,7 +92,7 @@ def main() -> None:
         "| z (mm) | DEM | fitted | default | MODEL.md §7 |",
         "|---|---|---|---|---|",
     ]
-    profiles = [middle_profile(field, v) for v in (field.kinetic_pressure, fitted_map, analytic, spec_map)]
+    profiles = [middle_profile(field.grid, v) for v in (field.kinetic_pressure, fitted_map, analytic, spec_map)]
     for j, z in enumerate(field.grid.z):
         if z > default.H:
             break

@@ -163,12 +163,8 @@ def corrected_stationary_distribution(
 
     Parameters
     ----------
-    low : TransferRates
-        Rates of a positive scheme (exponential fitting), 1/s.
-    high : TransferRates
-        Rates of the high-order scheme on the same faces (may be negative), 1/s.
-    active : ndarray of int
-        Flat indices of the active cells.
+    low, high, active
+        As for :class:`CappedCorrection`.
     initial : ndarray, optional
         Starting probabilities on the active cells (> 0); the stationary vector of ``low`` by default.
     lu : Factorizer, optional
@@ -180,7 +176,7 @@ def corrected_stationary_distribution(
         always the exact stationary vector of a positive generator; ``change`` tells how
         far it is from the fixed point).
     cap : float
-        Cap of the correction flow, multiple of the low-order gross flow (> 0).
+        As for :class:`CappedCorrection`.
 
     Returns
     -------

@@ -26,21 +26,12 @@ from popbal.dem import load_run
 from popbal.dem.field import dem_field
 from popbal.fields.perpetual_avalanche import perpetual_avalanche
 from popbal.io.atomic import write_text_atomic
+from popbal.statistics import middle_profile
 
 HERE = Path(__file__).resolve().parent
 RESULTS = HERE.parent / "results"
 #: Field runs (missing ones are skipped): the disk belt, the first GT2 run, the tuning runs, the GT2 intruder run.
 RUNS = ("field", "gt2_field", "gt2_roll", "gt2_tune2", "gt2_tune3", "gt2_s4.9", "gt2_s4.9b")
-
-
-def middle_profile(field, values: np.ndarray) -> np.ndarray:
-    """Mean of cell values over the bed cells of the middle 60 % of the cell, per row (NaN where none)."""
-    nx = field.shape[0]
-    middle = slice(int(0.2 * nx), int(0.8 * nx))
-    mask = field.mask[middle]
-    cells = np.where(mask, values[middle], 0.0)
-    count = mask.sum(axis=0)
-    return np.divide(cells.sum(axis=0), count, out=np.full(field.shape[1], np.nan), where=count > 0)
 
 
 def profile_shape(z: np.ndarray, profile: np.ndarray, lower: float = 0.05) -> dict[str, float]:
@@ -149,15 +140,15 @@ def main() -> None:
             "belt_slip": summary["belt_slip"],
             "median_inertial_number": summary["median_inertial_number"],
             "mean_fill_depth": summary["mean_fill_depth"],
-            "kinetic_pressure": middle_profile(field, field.kinetic_pressure).tolist(),
-            "velocity": middle_profile(field, field.cell_velocity[0]).tolist(),
+            "kinetic_pressure": middle_profile(field.grid, field.kinetic_pressure).tolist(),
+            "velocity": middle_profile(field.grid, field.cell_velocity[0]).tolist(),
             "halves": [report.halves.kinetic_pressure, report.halves.expected_kinetic_pressure],
         }
     if heights is None:
         raise FileNotFoundError("no field runs in validation/dem/runs/")
     analytic = perpetual_avalanche((124, 25))
     a_heights = analytic.grid.z
-    analytic_p = middle_profile(analytic, analytic.kinetic_pressure)
+    analytic_p = middle_profile(analytic.grid, analytic.kinetic_pressure)
     record = {"runs": rows, "analytic": {"z": a_heights.tolist(), "kinetic_pressure": analytic_p.tolist()}, "z": heights.tolist()}
     lines = [
         "# The cell with a GT2-like belt",

@@ -40,6 +40,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from segregation import _plain, block_masks  # the same blocks and JSON conversion as the disk-belt analysis
 
 from popbal.dem import load_run
 from popbal.dem.field import dem_field, merged_ensemble
@@ -60,6 +61,7 @@ from popbal.dem.segregation import (
 )
 from popbal.io.atomic import write_text_atomic
 from popbal.piv.reduction import bin_positions
+from popbal.statistics import middle_profile
 
 HERE = Path(__file__).resolve().parent
 RESULTS = HERE.parent / "results"
@@ -91,21 +93,6 @@ VARIANTS = {
     "k_rises_upward": "interior blocks where (∇·K)_z > 0",
 }
 UNITS = {"kinetic_stress": "s", "density_weighted": "s", "shear_gravity": "–", "pressure_gravity": "–"}
-
-
-def block_masks(field: Any, report: Any, x_edges: np.ndarray, z_edges: np.ndarray, diameter: float) -> dict[str, np.ndarray]:
-    """Interior blocks (all cells in the bed and a bed block on every side), and those below the surface layer."""
-    grid = field.grid
-    nbx, nbz = x_edges.size - 1, z_edges.size - 1
-    full = grid.mask[: nbx * BLOCK, : nbz * BLOCK].reshape(nbx, BLOCK, nbz, BLOCK).all(axis=(1, 3))
-    interior = full.copy()
-    interior[1:-1, 1:-1] &= full[:-2, 1:-1] & full[2:, 1:-1] & full[1:-1, :-2] & full[1:-1, 2:]
-    interior[[0, -1], :] = False
-    interior[:, [0, -1]] = False
-    centres_x = 0.5 * (x_edges[1:] + x_edges[:-1])
-    surface = np.interp(centres_x, grid.x, report.free_surface)
-    below = z_edges[1:][None, :] <= surface[:, None] - SURFACE_GRAINS * diameter
-    return {"interior": interior, "no_surface": interior & below}
 
 
 def observed(sums: Any, weights: np.ndarray | None, x_edges: np.ndarray, z_edges: np.ndarray, f: float, tau: float) -> dict[str, np.ndarray]:
@@ -264,7 +251,7 @@ def analyse(field_names: tuple[str, ...], run_names: tuple[str, ...], rng: np.ra
     entry["field"] = {
         "surface_tilt": report.surface_tilt,
         "belt_slip": report.belt_slip,
-        "kinetic_pressure_profile": middle_profile(field, field.kinetic_pressure).tolist(),
+        "kinetic_pressure_profile": middle_profile(field.grid, field.kinetic_pressure).tolist(),
         "z": grid.z.tolist(),
     }
     return entry
@@ -281,27 +268,6 @@ def near_contact_fraction(tracks: list[np.ndarray], distance: float) -> float | 
         hits += int(np.sum(np.min(gaps, axis=0) < distance))
         frames += positions.shape[0]
     return hits / frames if frames else None
-
-
-def middle_profile(field: Any, values: np.ndarray) -> np.ndarray:
-    """Mean over the bed cells of the middle 60 % of the cell, per row (NaN where none)."""
-    nx = field.shape[0]
-    middle = slice(int(0.2 * nx), int(0.8 * nx))
-    mask = field.mask[middle]
-    count = mask.sum(axis=0)
-    return np.divide(np.where(mask, values[middle], 0.0).sum(axis=0), count, out=np.full(field.shape[1], np.nan), where=count > 0)
-
-
-def _plain(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {str(k): _plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, np.generic):
-        return value.item()
-    return value
 
 
 def markdown(record: dict[str, Any]) -> str:
