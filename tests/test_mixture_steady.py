@@ -7,7 +7,7 @@ import pytest
 from analytic import column_field, observed_order
 
 from popbal import KinematicField, default_field, perpetual_avalanche, steady_intruder
-from popbal.closures import HarmonicScaling, KineticStressSegregation, PowerLawScaling, ShearGravitySegregation
+from popbal.closures import HarmonicScaling, KineticStressSegregation, PowerLawScaling, SegregationParameters, ShearGravitySegregation
 from popbal.mixture import size_classes, steady_mixture
 from popbal.mixture.column import (
     closed_form_fractions,
@@ -15,6 +15,7 @@ from popbal.mixture.column import (
     exact_column_inventories,
     zero_flux_states,
 )
+from popbal.solvers.adaptive import solve_on_grid
 from popbal.statistics import l1_distance
 
 C, TAU, DEPTH = 22.0, 0.02, 0.1  # τ as in the intruder column tests: a moderate segregation over the column
@@ -30,14 +31,23 @@ def small_field() -> KinematicField:
     return perpetual_avalanche((62, 12))
 
 
+@pytest.mark.parametrize("scheme", ["exponential_fitting", "corrected"])
 @pytest.mark.parametrize("ratio", [0.5, 2.0, 3.4])
-def test_a_class_of_tiny_inventory_is_the_intruder(small_field: KinematicField, ratio: float) -> None:
-    state = steady_mixture(small_field, [1.0, ratio], [1.0 - 1e-6, 1e-6])
+def test_a_class_of_tiny_inventory_is_the_intruder(small_field: KinematicField, ratio: float, scheme: str) -> None:
+    """Both corrected Picard iterations are run to a distance of 1e-8 from their fixed points."""
+    state = steady_mixture(
+        small_field, [1.0, ratio], [1.0 - 1e-6, 1e-6], scheme=scheme, estimate_error=False, picard_tolerance=1e-8
+    )
     grid = small_field.grid
     density = state.select(1) / grid.integrate(state.select(1))
-    distance = l1_distance(grid, density, steady_intruder(small_field, ratio, resolution="field", scheme="exponential_fitting").density)
-    print(f"\nintruder limit, s/s̄ = {ratio}: relative L1 distance {distance:.2e}")
-    assert distance < 1e-3  # the issue's tolerance; the distance is O(inventory) = O(1e-6)
+    if scheme == "corrected":
+        solve = solve_on_grid(small_field, ratio, SegregationParameters(), scheme, max_iterations=2000, picard_tolerance=1e-10)
+        intruder = solve.density
+    else:
+        intruder = steady_intruder(small_field, ratio, resolution="field", scheme=scheme).density
+    distance = l1_distance(grid, density, intruder)
+    print(f"\nintruder limit, s/s̄ = {ratio}, {scheme}: relative L1 distance {distance:.2e}")
+    assert distance < 1e-4  # the distance is O(inventory) = O(1e-6)
 
 
 def column_errors(

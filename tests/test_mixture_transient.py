@@ -16,18 +16,24 @@ def small_field() -> KinematicField:
     return perpetual_avalanche((62, 12))
 
 
-def test_long_implicit_run_keeps_invariants_and_reaches_the_steady_state(small_field: KinematicField) -> None:
-    run = evolve_mixture(small_field, [1.0, 2.0], [0.5, 0.5], t_end=600.0, dt=1.0, n_snapshots=7)
+@pytest.mark.parametrize("scheme", ["exponential_fitting", "corrected"])
+def test_long_implicit_run_keeps_invariants_and_reaches_the_steady_state(small_field: KinematicField, scheme: str) -> None:
+    run = evolve_mixture(small_field, [1.0, 2.0], [0.5, 0.5], t_end=600.0, dt=1.0, n_snapshots=7, scheme=scheme)
     worst = run.worst_over_time()
-    print(f"\n600 steps of 1 s: {worst}, {run.info['newton_iterations']} Newton iterations")
+    print(f"\n600 steps of 1 s, {scheme}: {worst}, {run.info['newton_iterations']} Newton iterations")
     assert worst["max_inventory_error"] < 1e-12
     assert worst["sum_error"] < 1e-12
     assert worst["min_fraction"] >= 0.0
-    steady = steady_mixture(small_field, [1.0, 2.0], [0.5, 0.5]).phi
+    steady = steady_mixture(small_field, [1.0, 2.0], [0.5, 0.5], scheme=scheme, estimate_error=False).phi
     distances = np.array([np.abs(run.snapshots[i] - steady).max() for i in range(len(run.times))])
+    print(f"max |φ(t) − φ_steady|: {distances}")
     assert distances[0] > 0.3
-    assert np.all(np.diff(distances[distances > 1e-13]) < 0)
-    assert distances[-1] < 1e-12
+    if scheme == "exponential_fitting":
+        assert np.all(np.diff(distances[distances > 1e-13]) < 0)
+        assert distances[-1] < 1e-12
+    else:  # the lagged correction settles slowly with the state (72 refreshes in 600 s; 1.1e-3 left at the end)
+        assert np.all(np.diff(distances) < 0)
+        assert distances[-1] < 5e-3 * distances[0]
     np.testing.assert_allclose(run.times, np.arange(0, 601, 100))
 
 
@@ -101,8 +107,9 @@ def test_pypde_path_agrees_with_implicit_path(tiny_field: KinematicField) -> Non
         initial, t_range=t_end, dt=dt / 4, solver="euler", tracker=[storage.tracker(interrupts=2.0)], backend="numba"
     )
     phi = np.moveaxis(final.data, 0, -1)
-    coarse = evolve_mixture(tiny_field, sizes, fractions, t_end, dt=dt, n_snapshots=2).phi
-    fine = evolve_mixture(tiny_field, sizes, fractions, t_end, dt=dt / 2, n_snapshots=2)
+    # py-pde's explicit path is exponential fitting's (the explicit cross-check of the implicit one)
+    coarse = evolve_mixture(tiny_field, sizes, fractions, t_end, dt=dt, n_snapshots=2, scheme="exponential_fitting").phi
+    fine = evolve_mixture(tiny_field, sizes, fractions, t_end, dt=dt / 2, n_snapshots=2, scheme="exponential_fitting")
     area = tiny_field.grid.cell_area[..., None]
     error_estimate = 2.0 * np.sum(np.abs(coarse - fine.phi) * area)
     distance = np.sum(np.abs(phi - fine.phi) * area)

@@ -84,7 +84,7 @@ class ExchangeState:
     drift : ndarray, shape (n_faces,)
         Common drift W, m/s.
     a, b : ndarray, shape (n_faces, N)
-        Flux coefficients ``flux = a φ_L − b φ_U``, ≥ 0, m/s.
+        Flux coefficients ``flux = a φ_L − b φ_U``, ≥ 0, m/s (with the frozen correction included).
     flux_drift : ndarray, shape (n_faces, N)
         ``e = ∂flux/∂W`` (dimensionless).
     mu_lower, mu_upper : ndarray, shape (n_faces, N)
@@ -109,9 +109,7 @@ class ExchangeState:
     gross: np.ndarray
 
 
-def scaling_fractions(
-    scaling: StressScaling, inverse_sizes: np.ndarray, mu: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
+def scaling_fractions(scaling: StressScaling, inverse_sizes: np.ndarray, mu: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``f_k = f(s_k, 1/μ)`` and ``∂f_k/∂μ`` (m) for μ of shape (n,), each (n, N).
 
     Exact for :class:`~popbal.closures.HarmonicScaling` and
@@ -154,6 +152,9 @@ class MixtureExchange:
 
     def __init__(self, geometry: MixtureGeometry, sizes: np.ndarray, params: MixtureParameters) -> None:
         self.geometry = geometry
+        #: Frozen extra coefficients ``(α, β)`` (n_faces, N each, m/s, ≥ 0) added to every class's ``a, b``:
+        #: the capped correction of :mod:`popbal.mixture.correction`; None for plain exponential fitting.
+        self.correction: tuple[np.ndarray, np.ndarray] | None = None
         self.inverse_sizes = 1.0 / np.asarray(sizes, dtype=float)
         self.params = params
         self.coefficient = float(params.segregation.coefficient(params.c))
@@ -173,8 +174,35 @@ class MixtureExchange:
             return fraction * bulk, dfraction * bulk
         return np.repeat(bulk, self.n_classes, axis=1), np.zeros(fraction.shape)
 
+    def _face_fractions(self, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Cell μ = Σ φ_k/s_k (n_cells,) and the face values of f_k and ∂f_k/∂μ (n_faces, N)."""
+        g = self.geometry
+        mu = self.inverse_sizes @ phi
+        face_mu = g.lower_weight * mu[g.lower] + g.upper_weight * mu[g.upper]
+        return (mu, *scaling_fractions(self.params.scaling, self.inverse_sizes, face_mu))
+
+    def face_transport(self, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Per face and class (n_faces, N): the drift without W, and the face and cell diffusivities.
+
+        Returns ``(base, D_face, D_lower, D_upper)`` with
+        ``base_k = ū + β (1 − f_k) G`` (m/s) and ``D`` in m²/s; for ``fick`` the cell
+        diffusivities are the face one. (The compiled kernel forms base and D_face
+        from f itself; :mod:`popbal.mixture.correction` needs them as arrays.)
+        """
+        g = self.geometry
+        mu, fraction, dfraction = self._face_fractions(phi)
+        base = g.bulk_velocity[:, None] + self.coefficient * g.driver[:, None] * (1.0 - fraction)
+        face_d = self._diffusivity(fraction, dfraction, g.pressure)[0]
+        if self.params.closure == "ito":
+            cell_fraction, cell_dfraction = scaling_fractions(self.params.scaling, self.inverse_sizes, mu)
+            cell_d = self._diffusivity(cell_fraction, cell_dfraction, g.cell_pressure)[0]
+            lower_d, upper_d = cell_d[g.lower], cell_d[g.upper]
+        else:
+            lower_d = upper_d = face_d
+        return base, face_d, lower_d, upper_d
+
     def evaluate(self, phi: np.ndarray, drift_guess: np.ndarray | None = None) -> ExchangeState:
-        """Fluxes, residual and Jacobian factors of the state ``phi`` (N, n_cells).
+        """Fluxes, residual and Jacobian factors of the state ``phi`` (N, n_cells), with :attr:`correction`.
 
         Raises
         ------
@@ -184,18 +212,15 @@ class MixtureExchange:
         start = time.perf_counter()
         g = self.geometry
         phi = np.ascontiguousarray(phi, dtype=float)
-        mu = self.inverse_sizes @ phi
-        face_mu = g.lower_weight * mu[g.lower] + g.upper_weight * mu[g.upper]
-        fraction, dfraction = scaling_fractions(self.params.scaling, self.inverse_sizes, face_mu)
+        mu, fraction, dfraction = self._face_fractions(phi)
         ito = self.params.closure == "ito"
         class_diffusion = self.params.diffusion == "class"
         if ito:
             cell_fraction, cell_dfraction = scaling_fractions(self.params.scaling, self.inverse_sizes, mu)
-            cell_d, cell_dd = (
-                np.ascontiguousarray(x.T) for x in self._diffusivity(cell_fraction, cell_dfraction, g.cell_pressure)
-            )
+            cell_d, cell_dd = (np.ascontiguousarray(x.T) for x in self._diffusivity(cell_fraction, cell_dfraction, g.cell_pressure))
         else:
             cell_d = cell_dd = np.zeros((0, 0))
+        extra_lower, extra_upper = self.correction or (np.zeros((0, 0)),) * 2
         total = self.total_lower * phi.sum(axis=0)[g.lower] - self.total_upper * phi.sum(axis=0)[g.upper]
         guess = np.zeros(g.n_faces) if drift_guess is None else drift_guess
         shape = (g.n_faces, self.n_classes)
@@ -207,7 +232,8 @@ class MixtureExchange:
         failed = exchange_faces(
             phi, g.lower, g.upper, g.length, g.spacing, g.lower_weight, g.upper_weight, total,
             g.bulk_velocity, g.driver, g.pressure, np.ascontiguousarray(fraction), np.ascontiguousarray(dfraction),
-            self.coefficient, self.params.tau, class_diffusion, ito, cell_d, cell_dd, guess,
+            self.coefficient, self.params.tau, class_diffusion, ito, cell_d, cell_dd,
+            extra_lower, extra_upper, guess,
             drift, a, b, flux_drift, mu_lower, mu_upper, balance, residual, gross,
         )  # fmt: skip
         if failed:

@@ -38,8 +38,9 @@ def face_drift(
     total: float,
     guess: float,
     coefficients: np.ndarray,
+    offset: float,
 ) -> float:  # pragma: no cover - compiled
-    """Root W of ``Σ_k (s_L a_k φ_kL − s_U b_k φ_kU) = total`` on one face, by safeguarded Newton.
+    """Root W of ``Σ_k (s_L a_k φ_kL − s_U b_k φ_kU) + offset = total`` on one face, by safeguarded Newton.
 
     On return ``coefficients`` (4, N) holds :func:`fitted_face`'s ``a, b, ∂a/∂v,
     ∂a/∂D`` of every class at the returned drift.
@@ -48,8 +49,10 @@ def face_drift(
     diffusivity ``diffusivity_k`` (m²/s); ``scale_lower/upper`` are 1 (fick) or
     ``D_L/D_f, D_U/D_f`` (ito). The left side increases with W. The bracket
     holds a sign change because, for ``v ≤ 0``, ``s_L a ≤ D_L/h`` and
-    ``s_U b ≥ −s_U v``, and symmetrically for ``v ≥ 0``. Returns NaN if the
-    iteration does not converge.
+    ``s_U b ≥ −s_U v``, and symmetrically for ``v ≥ 0``. ``offset`` is a flux that
+    does not depend on W (the frozen corrections of :mod:`popbal.mixture.correction`,
+    0 without them); it shifts the bracket. Returns NaN if the iteration does not
+    converge.
     """
     n = base.size
     rate_lower = 0.0
@@ -65,13 +68,13 @@ def face_drift(
         weight_upper += scale_upper[k] * phi_upper[k]
         base_max = max(base_max, base[k])
         base_min = min(base_min, base[k])
-    low = -base_max - max(0.0, (rate_lower - total) / weight_upper)
-    high = -base_min + max(0.0, (rate_upper + total) / weight_lower)
+    low = -base_max - max(0.0, (rate_lower + offset - total) / weight_upper)
+    high = -base_min + max(0.0, (rate_upper - offset + total) / weight_lower)
     drift = min(max(guess, low), high)
     for _ in range(MAX_DRIFT_ITERATIONS):
-        excess = -total
+        excess = offset - total
         slope = 0.0
-        scale = abs(total)
+        scale = abs(total) + abs(offset)
         for k in range(n):
             a, b, da, d_dD = fitted_face(base[k] + drift, diffusivity[k], spacing)
             coefficients[0, k] = a
@@ -117,6 +120,8 @@ def exchange_faces(
     ito: bool,
     cell_diffusivity: np.ndarray,
     cell_ddiffusivity: np.ndarray,
+    extra_lower: np.ndarray,
+    extra_upper: np.ndarray,
     guess: np.ndarray,
     drift: np.ndarray,
     a_out: np.ndarray,
@@ -136,7 +141,11 @@ def exchange_faces(
     ``ū + β (1 − f_k) G`` (β = ``coefficient``; the size factor ``1 − f`` of a
     volume-conserving closure) and its diffusivity ``τ p f_k`` (class diffusion)
     or ``τ p``. For ``ito`` also the cell diffusivities (N, n_cells) and their
-    derivatives with respect to the cell's μ. Writes the common drift W (n_faces,), the
+    derivatives with respect to the cell's μ. ``extra_lower``/``extra_upper`` (n_faces, N,
+    m/s, ≥ 0; shape (0, 0) for none) are frozen coefficients added to every class's
+    ``a, b`` (the capped correction of :mod:`popbal.mixture.correction`): they do not
+    depend on φ or W, so they shift the face balance and enter the Jacobian only
+    through ``a, b``. Writes the common drift W (n_faces,), the
     coefficients ``a, b`` (m/s), ``e = ∂flux/∂W``, the derivatives of the flux
     with respect to μ of the lower and upper cell (face interpolation included),
     their sums over the classes ``G_L, G_U, G_W`` (``balance``, (3, n_faces)),
@@ -155,12 +164,17 @@ def exchange_faces(
     residual[:] = 0.0
     gross[:] = 0.0
     failed = 0
+    corrected = extra_lower.shape[0] > 0
     for f in range(n_faces):
         lo = lower[f]
         up = upper[f]
         h = spacing[f]
         push = coefficient * driver[f]
         bulk = tau * pressure[f]
+        offset = 0.0
+        if corrected:
+            for k in range(n):
+                offset += extra_lower[f, k] * phi[k, lo] - extra_upper[f, k] * phi[k, up]
         for k in range(n):
             phi_lower[k] = phi[k, lo]
             phi_upper[k] = phi[k, up]
@@ -172,9 +186,7 @@ def exchange_faces(
             else:
                 scale_lower[k] = 1.0
                 scale_upper[k] = 1.0
-        w = face_drift(
-            phi_lower, phi_upper, base, diffusivity, scale_lower, scale_upper, h, total[f], guess[f], coefficients
-        )
+        w = face_drift(phi_lower, phi_upper, base, diffusivity, scale_lower, scale_upper, h, total[f], guess[f], coefficients, offset)
         if np.isnan(w):
             failed += 1
             continue
@@ -202,6 +214,11 @@ def exchange_faces(
                 m_upper = 0.0
             a *= sl
             b *= su
+            if corrected:
+                a += extra_lower[f, k]
+                b += extra_upper[f, k]
+            flow = length[f] * (a * pl - b * pu)
+            gross[k] += length[f] * (a * pl + b * pu)
             a_out[f, k] = a
             b_out[f, k] = b
             flux_drift[f, k] = e
@@ -210,10 +227,8 @@ def exchange_faces(
             balance[0, f] += mu_lower[f, k]
             balance[1, f] += mu_upper[f, k]
             balance[2, f] += e
-            flow = length[f] * (a * pl - b * pu)
             residual[k, lo] += flow
             residual[k, up] -= flow
-            gross[k] += length[f] * (a * pl + b * pu)
     return failed
 
 
@@ -340,7 +355,7 @@ def mixture_rate(
             else:
                 scale_lower[k] = 1.0
                 scale_upper[k] = 1.0
-        drift = face_drift(phi_lower, phi_upper, base, diff, scale_lower, scale_upper, h, total, 0.0, coefficients)
+        drift = face_drift(phi_lower, phi_upper, base, diff, scale_lower, scale_upper, h, total, 0.0, coefficients, 0.0)
         if np.isnan(drift):
             raise FloatingPointError("the common drift of a face did not converge")
         for k in range(n):

@@ -12,6 +12,7 @@ from popbal.closures import DEFAULT_SEGREGATION, HarmonicScaling, SegregationClo
 from popbal.fields.kinematic import KinematicField
 from popbal.mixture.distribution import LocalDistribution, class_edges, size_quantiles
 from popbal.mixture.size_classes import SizeClasses, harmonic_mean_size, mean_size
+from popbal.solvers.accuracy import ErrorEstimate
 
 
 @dataclass(frozen=True)
@@ -133,9 +134,7 @@ class MixtureComposition:
         if not (0 <= i < grid.shape[0] and 0 <= j < grid.shape[1]) or not self.field.mask[i, j]:
             raise ValueError(f"(x, z) = ({x:g}, {z:g}) m is not in an active cell of the bed")
         edges, order = class_edges(self.classes)
-        return LocalDistribution(
-            self.sizes[order], self.phi[i, j, order], edges, (float(grid.x[i]), float(grid.z[j]))
-        )
+        return LocalDistribution(self.sizes[order], self.phi[i, j, order], edges, (float(grid.x[i]), float(grid.z[j])))
 
     def size_quantile(self, passing: float) -> np.ndarray:
         """Local size ``d_p`` that the volume fraction ``passing`` passes (0.5: d50), shape (nx, nz), NaN outside.
@@ -167,12 +166,30 @@ class MixtureState(MixtureComposition):
     iterations : int
         Accepted Newton steps.
     info : dict
-        Solver diagnostics: rejected steps, GMRES iterations, wall time, history.
+        Solver diagnostics: scheme, Picard steps, rejected steps, GMRES iterations, wall time, history.
+    estimates : list of ErrorEstimate
+        Estimated error of each class map ``φ_k / ∫φ_k`` against the PDE's solution
+        (empty if not estimated); :attr:`error_estimate` returns them.
     """
 
     residual: float = np.nan
     iterations: int = 0
     info: dict[str, Any] = dataclass_field(default_factory=dict)
+    estimates: list[ErrorEstimate] = dataclass_field(default_factory=list)
+
+    @property
+    def error_estimate(self) -> list[ErrorEstimate]:
+        """Estimated errors (L1, centroid, widths) of the class maps, one per class."""
+        return list(self.estimates)
+
+    def diagnostics(self) -> dict[str, Any]:
+        """Conservation and bound checks and, if estimated, the largest estimated class error, JSON-ready."""
+        out = super().diagnostics()
+        if self.estimates:
+            out["error_estimate"] = [e.as_dict() for e in self.estimates]
+            out["max_estimated_l1"] = max(e.l1 for e in self.estimates)
+            out["max_estimated_relative_width"] = max(e.relative_width for e in self.estimates)
+        return out
 
 
 @dataclass(eq=False)
@@ -195,9 +212,7 @@ class MixtureEvolution(MixtureComposition):
 
     def at(self, index: int) -> MixtureComposition:
         """The composition of snapshot ``index``."""
-        return MixtureComposition(
-            self.field, self.classes, self.params, self.snapshots[index], self.initial_inventories
-        )
+        return MixtureComposition(self.field, self.classes, self.params, self.snapshots[index], self.initial_inventories)
 
     def worst_over_time(self) -> dict[str, float]:
         """Largest inventory and sum errors and smallest fraction over all snapshots."""

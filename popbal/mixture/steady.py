@@ -1,13 +1,15 @@
-"""Direct steady state of a polydisperse mixture by Newton's method."""
+"""Direct steady state of a polydisperse mixture by Newton's method, with its error estimate."""
 
 from __future__ import annotations
 
 import os
+import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
 
+from popbal.checks import require_choice
 from popbal.closures import (
     DEFAULT_CORRELATION_TIME,
     DEFAULT_DRAG_RATE,
@@ -18,16 +20,24 @@ from popbal.closures import (
     StressScaling,
 )
 from popbal.fields.kinematic import KinematicField
+from popbal.mixture.accuracy import mixture_error_estimates
 from popbal.mixture.arguments import mixture_parameters, mixture_problem
 from popbal.mixture.checkpoint import problem_description, read_checkpoint, write_checkpoint
+from popbal.mixture.correction import PICARD_TOLERANCE, corrected_newton
 from popbal.mixture.exchange import Diffusion
 from popbal.mixture.newton import NewtonProgress, steady_newton
 from popbal.mixture.results import MixtureState
 from popbal.mixture.size_classes import SizeClasses
+from popbal.solvers.adaptive import SCHEME_ORDERS
 from popbal.solvers.arguments import require_field
+from popbal.solvers.steady import Scheme
 
 #: Default first pseudo-time step, s: a few bulk turnover times of the default cell.
 DEFAULT_INITIAL_STEP = 10.0
+#: The second solve of the error estimate may take this many times the Newton steps of the first,
+#: and stops its Picard iteration at this many times the first's tolerance.
+SECOND_SOLVE_ITERATIONS = 4
+SECOND_SOLVE_PICARD_FACTOR = 10.0
 #: Default target of the relative residual (net over gross exchange).
 DEFAULT_TOLERANCE = 1e-13
 
@@ -43,6 +53,9 @@ def steady_mixture(
     closure: Closure = "fick",
     scaling: StressScaling = HarmonicScaling(),
     segregation: SegregationClosure = DEFAULT_SEGREGATION,
+    scheme: Scheme = "corrected",
+    estimate_error: bool = True,
+    picard_tolerance: float = PICARD_TOLERANCE,
     tol: float = DEFAULT_TOLERANCE,
     max_iterations: int = 100,
     initial_step: float = DEFAULT_INITIAL_STEP,
@@ -57,6 +70,10 @@ def steady_mixture(
     (:mod:`popbal.mixture.exchange`) by pseudo-transient Newton iteration
     (:mod:`popbal.mixture.newton`), with the class inventories fixed by the bed
     fractions. Every class is conserved, ``Σ_k φ_k = 1`` in every cell and ``φ ≥ 0``.
+    The default scheme is second order: the exponentially fitted state is followed
+    by the Picard iteration of the capped central correction
+    (:mod:`popbal.mixture.correction`). A second solve on the grid twice as
+    coarse gives each class's error estimate (:mod:`popbal.mixture.accuracy`).
 
     Parameters
     ----------
@@ -79,8 +96,18 @@ def steady_mixture(
     segregation : SegregationClosure
         Segregation velocity ``β (1 − f) G`` (:mod:`popbal.closures`); closures whose size factor is
         not ``1 − f`` (``conserves_volume`` False) raise ValueError.
+    scheme : {"corrected", "exponential_fitting"}
+        Face scheme: the capped central correction of exponential fitting (second
+        order, non-negative; default) or exponential fitting alone (first order at
+        high cell Péclet number, one Newton solve).
+    estimate_error : bool
+        Estimate each class map's error from a second solve on the grid twice as
+        coarse (about a quarter of the cost; on masked fields, twice as fine).
+    picard_tolerance : float
+        The corrected scheme's Picard iteration stops when every class map's estimated
+        L1 distance from the fixed point is below this (reported as ``info["picard_error"]``).
     tol : float
-        Target relative residual (net over gross exchange).
+        Target relative residual (net over gross exchange) of each Newton solve.
     max_iterations : int
         Largest number of Newton steps.
     initial_step : float
@@ -100,7 +127,7 @@ def steady_mixture(
     -------
     MixtureState
         ``.phi`` (nx, nz, N), ``.mean_size``, ``.harmonic_mean_size``, ``.inventories``,
-        ``.residual``, ``.iterations`` and ``.diagnostics()``.
+        ``.residual``, ``.iterations``, ``.error_estimate`` (one per class) and ``.diagnostics()``.
 
     Raises
     ------
@@ -114,13 +141,16 @@ def steady_mixture(
     >>> from popbal import perpetual_avalanche
     >>> from popbal.mixture import steady_mixture
     >>> state = steady_mixture(perpetual_avalanche((31, 6)), [1.0, 2.0], [0.5, 0.5])
-    >>> bool(state.sum_error < 1e-12 and state.inventory_error.max() < 1e-12)
+    >>> bool(state.sum_error < 1e-12 and state.inventory_error.max() < 1e-12 and state.min_fraction >= 0)
     True
+    >>> len(state.error_estimate), state.info["scheme"]
+    (2, 'corrected')
     """
     field = require_field(field)
+    require_choice("scheme", scheme, tuple(SCHEME_ORDERS))
     params = mixture_parameters(c, tau, diffusion, closure, scaling, segregation)
     geometry, classes, phi, newton = mixture_problem(field, sizes, fractions, params)
-    problem = problem_description("steady", field, classes, params, phi, tol=tol)
+    problem = problem_description("steady", field, classes, params, phi, tol=tol, scheme=scheme)
     multipliers, resumed_from = None, 0
     if resume and checkpoint is not None and Path(checkpoint).exists():
         stored = read_checkpoint(checkpoint, problem)
@@ -135,6 +165,7 @@ def steady_mixture(
         if callback is not None:
             callback(state)
 
+    start = time.perf_counter()
     iterate, report = steady_newton(
         newton,
         phi,
@@ -145,23 +176,48 @@ def steady_mixture(
         multipliers=multipliers,
         callback=observe,
     )
-    return MixtureState(
+    info: dict = {"scheme": scheme, "method": "pseudo-transient Newton, GMRES with class-block LU preconditioner"}
+    if scheme == "corrected":
+        iterate, picard = corrected_newton(
+            newton, iterate, tol=tol, max_iterations=max_iterations, tolerance=picard_tolerance,
+            progress=progress, callback=observe,
+        )  # fmt: skip
+        info.update(
+            picard_steps=picard.steps, picard_change=picard.change, picard_contraction=picard.contraction,
+            picard_error=picard.error, capped_fraction=picard.capped_fraction,
+            picard_history=picard.history, picard_newton_iterations=picard.newton_iterations,
+        )  # fmt: skip
+    state = MixtureState(
         field=field,
         classes=classes,
         params=params,
         phi=geometry.to_grid(iterate.phi),
         initial_inventories=newton.inventories,
-        residual=report.residual,
-        iterations=report.iterations,
+        residual=iterate.relative_residual(geometry.volume),
+        iterations=report.iterations + info.get("picard_newton_iterations", 0),
         info={
-            "method": "pseudo-transient Newton, GMRES with class-block LU preconditioner",
+            **info,
             "rejected_steps": report.rejected,
             "inventory_multipliers": iterate.multipliers.tolist(),
             "krylov_iterations": report.krylov_iterations,
             "factorisations": newton.factorisations,
-            "wall_time": report.wall_time,
+            "wall_time": time.perf_counter() - start,
             "resumed_from_step": resumed_from,
             "timings": newton.timings,
             "history": report.history,
         },
     )
+    if estimate_error:
+
+        def second(other: KinematicField) -> MixtureState:
+            # the second grid may need more pseudo-time steps (e.g. a refined masked bed); its Picard
+            # tolerance can be looser, as its discretisation error is several times the answer's
+            return steady_mixture(
+                other, classes, c=c, tau=tau, diffusion=diffusion, closure=closure, scaling=scaling,
+                segregation=segregation, scheme=scheme, estimate_error=False,
+                picard_tolerance=SECOND_SOLVE_PICARD_FACTOR * picard_tolerance, tol=tol,
+                max_iterations=SECOND_SOLVE_ITERATIONS * max_iterations, initial_step=initial_step,
+            )  # fmt: skip
+
+        state.estimates = mixture_error_estimates(state, second, SCHEME_ORDERS[scheme])
+    return state

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
-from popbal.checks import require_time_stepping
+from popbal.checks import require_choice, require_time_stepping
 from popbal.closures import (
     DEFAULT_CORRELATION_TIME,
     DEFAULT_DRAG_RATE,
@@ -23,6 +23,7 @@ from popbal.closures import (
 from popbal.fields.kinematic import KinematicField
 from popbal.mixture.arguments import mixture_parameters, mixture_problem
 from popbal.mixture.checkpoint import problem_description, read_checkpoint, write_checkpoint
+from popbal.mixture.correction import class_change, exchange_correction
 from popbal.mixture.exchange import Diffusion, MixtureExchange
 from popbal.mixture.newton import (
     MIN_STEP_FRACTION,
@@ -35,6 +36,8 @@ from popbal.mixture.newton import (
 from popbal.mixture.results import MixtureEvolution
 from popbal.mixture.size_classes import SizeClasses
 from popbal.solvers.arguments import require_field
+from popbal.solvers.steady import Scheme
+from popbal.solvers.transient import CORRECTION_REFRESH, CORRECTION_REFRESH_STEPS, SETTLED, TRANSIENT_SCHEMES
 
 #: Default implicit step, s (as for the intruder).
 DEFAULT_TIME_STEP = 0.05
@@ -105,6 +108,7 @@ def evolve_mixture(
     closure: Closure = "fick",
     scaling: StressScaling = HarmonicScaling(),
     segregation: SegregationClosure = DEFAULT_SEGREGATION,
+    scheme: Scheme = "corrected",
     n_snapshots: int = 11,
     progress: bool = False,
     checkpoint: str | os.PathLike | None = None,
@@ -120,6 +124,15 @@ def evolve_mixture(
     make φ negative is shortened, and a time step whose Newton iteration fails
     is halved. First order in Δt.
 
+    With ``scheme="corrected"`` (default) the exchange carries the capped central
+    correction of :func:`popbal.steady_mixture` (second order in space, still
+    non-negative coefficients), frozen at the state of its last refresh; as for
+    :func:`popbal.evolve_intruder`, it is refreshed when a class density has
+    moved by :data:`popbal.solvers.transient.CORRECTION_REFRESH` in L1, and at
+    least every :data:`popbal.solvers.transient.CORRECTION_REFRESH_STEPS` steps
+    while the state still moves, so that a settling run converges to the
+    corrected scheme's steady state.
+
     Parameters
     ----------
     field : KinematicField
@@ -132,7 +145,7 @@ def evolve_mixture(
         Duration, s (> 0).
     dt : float
         Step, s; shortened so that a whole number of steps reaches ``t_end``.
-    c, tau, diffusion, closure, scaling, segregation
+    c, tau, diffusion, closure, scaling, segregation, scheme
         As in :func:`popbal.steady_mixture`.
     n_snapshots : int
         Stored, equally spaced snapshots (≥ 2, including t = 0 and ``t_end``).
@@ -150,6 +163,7 @@ def evolve_mixture(
     MixtureEvolution
     """
     field = require_field(field)
+    require_choice("scheme", scheme, TRANSIENT_SCHEMES)
     t_end, dt, n_snapshots = require_time_stepping(t_end, dt, n_snapshots)
     params = mixture_parameters(c, tau, diffusion, closure, scaling, segregation)
     geometry, classes, phi, newton = mixture_problem(field, sizes, fractions, params)
@@ -160,22 +174,40 @@ def evolve_mixture(
     step = t_end / n_steps
     snapshot_steps = np.unique(np.linspace(0, n_steps, int(n_snapshots)).round().astype(int))
     start = time.perf_counter()
-    problem = problem_description("transient", field, classes, params, phi, n_steps=n_steps, dt=step, n_snapshots=int(n_snapshots))
+    problem = problem_description(
+        "transient", field, classes, params, phi, n_steps=n_steps, dt=step, n_snapshots=int(n_snapshots), scheme=scheme
+    )
     multipliers, first = np.zeros(newton.exchange.n_classes), 1
     snapshots = [geometry.to_grid(phi)]
+    exchange = newton.exchange
+    reference, refreshed, refreshes = None, 0, 0
     if resume and checkpoint is not None and Path(checkpoint).exists():
         stored = read_checkpoint(checkpoint, problem)
         phi, multipliers, first = stored["phi"], stored["multipliers"], int(stored["step"]) + 1
         snapshots = list(stored["snapshots"])
-    iterate = Iterate(newton.exchange.evaluate(phi), multipliers)
+        if scheme == "corrected":  # the frozen correction of the interrupted run, so that the steps are the same
+            exchange.correction = (stored["correction_forward"], stored["correction_backward"])
+            reference, refreshed = stored["correction_reference"], int(stored["correction_refreshed"])
+    iterate = Iterate(exchange.evaluate(phi), multipliers)
     for n in tqdm(
         range(first, n_steps + 1), disable=not progress, desc="evolve mixture (implicit)", unit="step", initial=first - 1, total=n_steps
     ):
+        if scheme == "corrected":
+            moved = np.inf if reference is None else class_change(iterate.phi, reference, geometry.volume, inventories)
+            if moved > CORRECTION_REFRESH or (n - refreshed >= CORRECTION_REFRESH_STEPS and moved > SETTLED):
+                exchange.correction = exchange_correction(exchange, iterate.state)[0]
+                iterate = Iterate(exchange.evaluate(iterate.phi, iterate.state.drift), iterate.multipliers)
+                reference, refreshed, refreshes = iterate.phi.copy(), n, refreshes + 1
         iterate = stepper.advance(iterate, step)
         if n in snapshot_steps:
             snapshots.append(geometry.to_grid(iterate.phi))
             if checkpoint is not None:
                 arrays = {"phi": iterate.phi, "multipliers": iterate.multipliers, "snapshots": np.array(snapshots)}
+                if exchange.correction is not None:
+                    arrays.update(
+                        correction_forward=exchange.correction[0], correction_backward=exchange.correction[1],
+                        correction_reference=reference, correction_refreshed=np.array(refreshed),
+                    )  # fmt: skip
                 write_checkpoint(checkpoint, problem, {**arrays, "step": np.array(n)})
     return MixtureEvolution(
         field=field,
@@ -187,6 +219,8 @@ def evolve_mixture(
         snapshots=np.array(snapshots),
         info={
             "method": "backward Euler, Newton with GMRES",
+            "scheme": scheme,
+            "correction_refreshes": refreshes,
             "dt": step,
             "n_steps": n_steps,
             "newton_iterations": stepper.newton_iterations,

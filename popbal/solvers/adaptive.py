@@ -144,7 +144,10 @@ def solve_on_grid(
             low, high, active, initial=initial, lu=lu, max_iterations=max_iterations, tolerance=picard_tolerance
         )
         generator, mass = solve.generator, solve.mass
-        info.update(picard_iterations=solve.iterations, picard_change=solve.change, capped_faces=solve.capped_fraction)
+        info.update(
+            picard_iterations=solve.iterations, picard_change=solve.change, picard_error=solve.error,
+            capped_faces=solve.capped_fraction,
+        )  # fmt: skip
     density = np.zeros(field.grid.mask.size)
     density[active] = mass / area
     info["time"] = time.perf_counter() - start

@@ -44,12 +44,12 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.linalg import LinearOperator, gmres
 
+from popbal.operator.correction import CORRECTION_CAP, capped_donor_rates
 from popbal.operator.transport import TransferRates
+from popbal.solvers.acceleration import AndersonMixing, fixed_point_distance
 from popbal.solvers.backends import Factorizer, make_factorizer
 from popbal.solvers.stationary import factorize_reduced, pinned_mass, reduced_system, stationary_distribution
 
-#: Cap of the correction flow, as a multiple of the face's exponentially fitted gross flow.
-CORRECTION_CAP = 1.0
 #: Picard iterations stop when the L1 change of the probabilities falls below this.
 PICARD_TOLERANCE = 1e-4
 #: At most this many Picard steps.
@@ -60,18 +60,6 @@ INNER_TOLERANCE = 1e-10
 #: GMRES iterations a Picard step may take with an earlier step's factors before it refactorises
 #: (one sparse LU costs about as much as ten preconditioned iterations).
 INNER_ITERATIONS = 8
-#: Number of earlier steps combined by Anderson acceleration.
-ANDERSON_DEPTH = 4
-
-
-def _anderson_step(values: list[np.ndarray], residuals: list[np.ndarray]) -> np.ndarray:
-    """Anderson-accelerated next input from the recent map images and residuals."""
-    if len(values) == 1:
-        return values[-1]
-    d_residual = np.diff(np.array(residuals), axis=0).T
-    d_value = np.diff(np.array(values), axis=0).T
-    gamma, *_ = np.linalg.lstsq(d_residual, residuals[-1], rcond=None)
-    return values[-1] - d_value @ gamma
 
 
 @dataclass(frozen=True)
@@ -86,6 +74,9 @@ class CorrectedSolve:
         Picard steps taken.
     change : float
         L1 change of the last step (dimensionless).
+    error : float
+        Estimated L1 distance of the last step from the fixed point
+        (:func:`popbal.solvers.acceleration.fixed_point_distance`; inf if not observed).
     capped_fraction : float
         Fraction of faces where the cap limited the correction.
     generator : scipy.sparse.csc_matrix
@@ -95,6 +86,7 @@ class CorrectedSolve:
     mass: np.ndarray
     iterations: int
     change: float
+    error: float
     capped_fraction: float
     generator: object
 
@@ -127,19 +119,14 @@ class CappedCorrection:
     def rates(self, mass: np.ndarray) -> tuple[TransferRates, float]:
         """Exponentially fitted plus correction rates (all ≥ 0, 1/s) at cell probabilities ``mass`` (active cells).
 
-        Returns the rates and the fraction of faces where the cap is more than half used.
+        Returns the rates and the fraction of faces where the cap is more than half used
+        (:func:`popbal.operator.correction.capped_donor_rates`).
         """
-        tiny = np.finfo(float).tiny
-        m_lower, m_upper = mass[self._lower], mass[self._upper]
-        correction = self._extra_forward * m_lower - self._extra_backward * m_upper
-        # the donor is the cell the correction flows out of; its extra rate is at most cap · total_rate
-        limit = self.cap * self._total_rate * np.where(correction > 0, m_lower, m_upper)
-        saturated = float(np.mean(np.abs(correction) > 0.5 * limit)) if correction.size else 0.0
-        correction = limit * np.tanh(np.divide(correction, limit, out=np.zeros_like(limit), where=limit > 0))
         low = self.low
-        forward = low.forward + np.where(correction > 0, correction / np.maximum(m_lower, tiny), 0.0)
-        backward = low.backward + np.where(correction < 0, -correction / np.maximum(m_upper, tiny), 0.0)
-        return TransferRates(low.lower, low.upper, forward, backward, low.n_cells), saturated
+        forward, backward, saturated = capped_donor_rates(
+            self._extra_forward, self._extra_backward, self._total_rate, mass[self._lower], mass[self._upper], self.cap
+        )
+        return TransferRates(low.lower, low.upper, low.forward + forward, low.backward + backward, low.n_cells), saturated
 
     def generator(self, mass: np.ndarray) -> tuple[sp.csc_matrix, float]:
         """The positive generator on the active cells at ``mass``, and the capped fraction."""
@@ -216,29 +203,22 @@ def corrected_stationary_distribution(
         image = np.maximum(pinned_mass(solution, keep, pin), 0.0)  # GMRES round-off can dip below zero
         return image / image.sum(), generator, saturated
 
-    values: list[np.ndarray] = []
-    residuals: list[np.ndarray] = []
+    mixing = AndersonMixing()
+    changes: list[float] = []
     change, iterations = np.inf, 0
     generator = None
     for iterations in range(1, max_iterations + 1):
         image, generator, capped = picard_map(mass)
         residual = image - mass
         change = float(np.abs(residual).sum())
+        changes.append(change)
         if history is not None:
             history.append(change)
         if change < tolerance:
             break
-        if residuals and change > float(np.abs(residuals[-1]).sum()):
-            # the accelerated step made things worse: restart from a plain Picard step
-            values.clear()
-            residuals.clear()
-        values.append(image)
-        residuals.append(residual)
-        del values[: -ANDERSON_DEPTH - 1], residuals[: -ANDERSON_DEPTH - 1]
-        mass = _anderson_step(values, residuals)
         # the map's input must be positive; its output always is
-        mass = np.maximum(mass, tiny)
+        mass = np.maximum(mixing.next_input(image, residual), tiny)
         mass /= mass.sum()
     # the answer: the exact stationary vector of the last positive generator (one LU)
     mass = stationary_distribution(generator, lu, pin=int(np.argmax(image)))
-    return CorrectedSolve(mass, iterations, change, capped, generator)
+    return CorrectedSolve(mass, iterations, change, fixed_point_distance(changes)[1], capped, generator)
