@@ -10,6 +10,7 @@ import pytest
 import popbal.cli
 from popbal.commands import mixture
 from popbal.io import read_grid_vtu
+from popbal.io.vtk import read_vtu_metadata
 
 
 def test_mixture_is_a_command_of_popbal(capsys) -> None:
@@ -29,6 +30,10 @@ def test_steady_mixture_writes_maps_vtk_and_summary(tmp_path, capsys) -> None:
     assert summary["max_inventory_error"] < 1e-12 and summary["sum_error"] < 1e-12 and summary["min_fraction"] > 0
     assert summary["solver"]["residual"] < 1e-13 and summary["solver"]["newton_iterations"] > 0
     assert summary["configuration"]["diffusion"] == "class" and "numpy" in summary["versions"]
+    assert summary["solver"]["scheme"] == "corrected" and summary["solver"]["picard_error"] < 1e-4
+    estimates = summary["error_estimate"]
+    assert len(estimates) == 2 and all(0 < e["l1"] < 2 and e["order"] == 2.0 for e in estimates)
+    assert read_vtu_metadata(out / summary["files"]["vtk"])["error_estimate"] == estimates
     x_edges, z_edges, cells, _ = read_grid_vtu(out / summary["files"]["vtk"])
     assert {"phi_0", "phi_1", "mean_size", "harmonic_mean_size", "d10", "d50", "d90"} <= set(cells)
     assert np.all(cells["d10"] <= cells["d50"]) and np.all(cells["d50"] <= cells["d90"])
@@ -39,6 +44,7 @@ def test_steady_mixture_writes_maps_vtk_and_summary(tmp_path, capsys) -> None:
         assert (out / summary["files"][name]).stat().st_size > 10_000
     printed = capsys.readouterr()
     assert "2 classes (explicit), steady state" in printed.out and "local d50" in printed.out
+    assert printed.out.count("estimated error L1") == 2
     assert "Newton step 1: residual" in printed.err and "GMRES iterations" in printed.err
     assert not (out / mixture.CHECKPOINT_NAME).exists()
 

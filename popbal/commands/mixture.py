@@ -31,6 +31,7 @@ from popbal.mixture.outputs import write_mixture_outputs
 from popbal.mixture.size_classes import SizeClasses, size_classes
 from popbal.mixture.steady import steady_mixture
 from popbal.mixture.transient import DEFAULT_TIME_STEP, evolve_mixture
+from popbal.solvers.transient import TRANSIENT_SCHEMES
 
 #: Name of the checkpoint file in the output folder.
 CHECKPOINT_NAME = ".popbal-mixture-checkpoint.npz"
@@ -94,6 +95,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--dt", type=float, default=DEFAULT_TIME_STEP, help="implicit step with --t-end, s (default %(default)s)"
     )
+    parser.add_argument(
+        "--scheme", choices=TRANSIENT_SCHEMES, default="corrected",
+        help="face scheme: corrected (second order, non-negative; default) or exponential_fitting (first order, faster)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--no-error-estimate", dest="estimate_error", action="store_false",
+        help="skip the steady state's error estimate (a second solve on the grid twice as coarse)",
+    )  # fmt: skip
     add_field_arguments(parser)
     parser.add_argument(
         "--out", type=Path, default=Path("popbal-mixture"), help="output directory (default %(default)s)"
@@ -169,6 +178,7 @@ def run(args: argparse.Namespace) -> int:
         "closure": args.closure,
         "scaling": scaling,
         "segregation": segregation_closure(args.segregation),
+        "scheme": args.scheme,
     }
     checkpoint = args.out / CHECKPOINT_NAME
     with run_folder(args.out) as folder:
@@ -183,11 +193,13 @@ def run(args: argparse.Namespace) -> int:
             **model_configuration(args),
             "t_end": args.t_end,
             "restart": args.restart,
+            "scheme": args.scheme,
         }
         if args.t_end is None:
             result = steady_mixture(
-                field, classes, **model, callback=print_newton_step, checkpoint=checkpoint, resume=args.restart
-            )
+                field, classes, **model, estimate_error=args.estimate_error, callback=print_newton_step,
+                checkpoint=checkpoint, resume=args.restart,
+            )  # fmt: skip
             solver = {"residual": result.residual, "newton_iterations": result.iterations, **result.info}
             title = "steady state"
         else:
@@ -211,9 +223,14 @@ def run(args: argparse.Namespace) -> int:
     if result.info.get("resumed_from_step"):
         print(f"resumed from step {result.info['resumed_from_step']} of {checkpoint}")
     print(f"{len(classes)} classes ({classes.description}), {title}")
-    for entry in summary["classes"]:
+    estimates = getattr(result, "estimates", [])
+    for k, entry in enumerate(summary["classes"]):
         size, fraction, error = entry["size"], entry["bed_fraction"], entry["inventory_error"]
-        print(f"  s = {size:<8.4g} bed fraction {fraction:.4f}, inventory error {error:.1e}")
+        accuracy = ""
+        if estimates:
+            e = estimates[k]
+            accuracy = f", estimated error L1 {e.l1:.1e}, width x {100 * e.relative_std_x:.1f} %, z {100 * e.relative_std_z:.1f} %"
+        print(f"  s = {size:<8.4g} bed fraction {fraction:.4f}, inventory error {error:.1e}{accuracy}")
     d50 = summary["d50_range"]
     print(f"local d50 {d50[0]:.4g} … {d50[1]:.4g}")
     x, z = summary["largest_mean_size_at"]

@@ -63,7 +63,8 @@ def write_mixture_outputs(
     """Write ``<stem>.vtu``, ``<stem>_mean_size.png``, ``<stem>_d10_d50_d90.png``, ``<stem>_classes.png``, ``summary.json``.
 
     The VTU holds the cell data ``phi_<k>`` (one per class), ``mean_size``,
-    ``harmonic_mean_size``, ``d10``, ``d50``, ``d90`` (zero outside the bed) and ``mask``.
+    ``harmonic_mean_size``, ``d10``, ``d50``, ``d90`` (zero outside the bed) and ``mask``;
+    its metadata (and ``summary.json``) carry the per-class error estimate of a steady state.
 
     Parameters
     ----------
@@ -93,6 +94,9 @@ def write_mixture_outputs(
     for p in QUANTILES:
         cells[f"d{round(100 * p)}"] = np.nan_to_num(composition.size_quantile(p))
     cells["mask"] = grid.mask.astype(float)
+    estimates = getattr(composition, "estimates", [])
+    if estimates:  # a steady state's error estimate travels with its VTU
+        metadata = {**metadata, "error_estimate": _json_ready([e.as_dict() for e in estimates])}
     vtu = write_grid_vtu(out / f"{stem}.vtu", grid, cells, metadata=metadata)
     sizes_figure = plot_mean_sizes(out / f"{stem}_mean_size.png", composition, title)
     classes_figure = plot_class_fractions(out / f"{stem}_classes.png", composition, title)
