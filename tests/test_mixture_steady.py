@@ -205,3 +205,31 @@ def test_steady_mixtures_on_the_default_field(classes) -> None:
     state = steady_mixture(default_field(), classes)
     assert state.residual < 1e-13
     assert state.inventory_error.max() < 1e-12 and state.sum_error < 1e-12 and state.min_fraction > 0
+
+
+@pytest.mark.parametrize("scheme", ["corrected", "exponential_fitting"])
+def test_error_estimate_bounds_the_column_error_within_a_factor_of_three(scheme: str) -> None:
+    """The per-class L1 estimate (second solve on the column twice as coarse) against the exact zero-flux state."""
+    sizes, reference = np.array(TRIDISPERSE[0]), np.array(TRIDISPERSE[1])
+    closures = {"segregation": KineticStressSegregation("higher")}
+    field = column_field(falling_pressure, 20, DEPTH)
+    inventories = exact_column_inventories(field.grid.z_edges, falling_pressure, sizes, reference, DEPTH / 2, C, TAU, "class", **closures)
+    state = steady_mixture(field, sizes, inventories / DEPTH, c=C, tau=TAU, scheme=scheme, **closures)
+    exact_phi = exact_column_inventories(field.grid.z_edges, falling_pressure, sizes, reference, DEPTH / 2, C, TAU, "class", **closures)
+    assert np.allclose(exact_phi, inventories)
+    # cell averages of the exact state, from its inventories per cell
+    z_edges = field.grid.z_edges
+    cell_means = np.array(
+        [
+            exact_column_inventories(z_edges[j : j + 2], falling_pressure, sizes, reference, DEPTH / 2, C, TAU, "class", **closures)
+            / (z_edges[j + 1] - z_edges[j])
+            for j in range(field.shape[1])
+        ]
+    )
+    dz = np.diff(z_edges)
+    for k, estimate in enumerate(state.error_estimate):
+        density = state.phi[0, :, k] / np.sum(state.phi[0, :, k] * dz)
+        exact = cell_means[:, k] / np.sum(cell_means[:, k] * dz)
+        true = float(np.sum(np.abs(density - exact) * dz))
+        print(f"\n{scheme}, class {k}: estimated L1 {estimate.l1:.2e}, true {true:.2e}, ratio {estimate.l1 / true:.2f}")
+        assert true / 3 <= estimate.l1 <= 3 * true

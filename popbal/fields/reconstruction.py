@@ -89,7 +89,13 @@ def _stress_on(values: np.ndarray, old: RectilinearGrid, grid: RectilinearGrid) 
     if not old.mask.all():
         _, (ii, jj) = ndimage.distance_transform_edt(~old.mask, return_indices=True)
         filled = values[ii, jj]
-    if min(old.shape) < 2:
+    if min(old.shape) < 2:  # a row or a column of data: linear along it (constant beyond the outer centres)
+        if old.shape[0] >= 2:
+            line = np.array([np.interp(grid.x, old.x, filled[:, j]) for j in range(old.shape[1])]).T
+            return line[:, parent_z]
+        if old.shape[1] >= 2:
+            line = np.array([np.interp(grid.z, old.z, filled[i]) for i in range(old.shape[0])])
+            return line[parent_x]
         return filled[np.ix_(parent_x, parent_z)]
     bbox = [old.x_edges[0], old.x_edges[-1], old.z_edges[0], old.z_edges[-1]]
     smooth = _spline(old.x, old.z, filled, bbox)(grid.x, grid.z)
