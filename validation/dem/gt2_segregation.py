@@ -1,14 +1,32 @@
-"""The segregation velocity of s/s̄ = 4.9 intruders measured directly in the cell with the GT2-like belt (issue 12, item 4).
+"""The segregation velocity measured directly in the cell with the GT2-like belt, all sizes (issue 12, item 4).
 
     python validation/dem/run_cell.py gt2_s4.9  --belt gt2 --belt-friction 3 --belt-rolling-friction 4.56 --tilt 24.5 --intruders 4.9:3 --duration 150 --spin-up 20 --seed 24   # 1528 s wall
     python validation/dem/run_cell.py gt2_s4.9b --belt gt2 --belt-friction 3 --belt-rolling-friction 4.56 --tilt 24.5 --intruders 4.9:3 --duration 100 --spin-up 20 --seed 25   # 830 s wall
-    python validation/dem/gt2_segregation.py        # 10–20 s
+    python validation/dem/run_cell.py gt2_mixa  --belt gt2 --belt-friction 3 --belt-rolling-friction 4.56 --tilt 24.5 --intruders 1.6:3,2.1:3,3.4:3 --duration 150 --spin-up 20 --seed 31   # 2582 s wall (machine loaded by another session)
+    python validation/dem/run_cell.py gt2_mixb  --belt gt2 --belt-friction 3 --belt-rolling-friction 4.56 --tilt 24.5 --intruders 1.6:3,2.1:3,3.4:3 --duration 150 --spin-up 20 --seed 32   # 2345 s wall
+    python validation/dem/gt2_segregation.py        # 29 s (all sizes, the checks and the 4.9 comparison)
 
-Reads ``validation/dem/runs/gt2_s4.9.npz``: one run that sampled both the
-kinematic field (with its three intruders in it) and the intruder tracks, and
-for comparison the disk-belt cell's 4.9 runs (``s4.9``, ``s4.9b``) on the
-disk-belt field run (``field``), analysed the same way. Writes
+Reads the GT2 intruder runs: ``gt2_mixa`` and ``gt2_mixb`` (three intruders each of
+s/s̄ = 1.6, 2.1 and 3.4 in one run; each intruder's size is in the run file's
+``intruder_ratios``, and every size is selected from it on its own), and
+``gt2_s4.9``, ``gt2_s4.9b`` (three 4.9 each). Writes
 ``validation/results/dem_gt2_segregation.{md,json}``.
+
+**All sizes** (``SIZES``): each size's tracks on the GT2 field, which is the
+merged ensemble of all four GT2 intruder runs (550 s of flow; every GT2 run
+sampled the field with its intruders in it, and there is no intruder-free GT2
+run of comparable length: ``gt2_tune3`` has 15 s). As a check each size is
+also regressed on the field of its own two runs. Pooled: all sizes in one
+regression (each with its own size factor, f and τ), the bootstrap resampling
+each size's units apart, and per run the g-th run of every size together
+(g = 0: ``gt2_mixa`` with ``gt2_s4.9``; g = 1: ``gt2_mixb`` with ``gt2_s4.9b``).
+
+**The 4.9 comparison** (``CASES``, the results before the mixed runs, kept
+reproducible: same fields, same bootstrap seeds): the 4.9 tracks on the field
+of their own two runs (``gt2``), on the intruder-free 15 s field of
+``gt2_tune3``, and the disk belt's 4.9 runs (``s4.9``, ``s4.9b``) on the disk
+belt's intruder-free field run (``field``, as in ``segregation.py``) and on
+the field of their own runs.
 
 Method: that of ``validation/dem/segregation.py`` with the functions of
 :mod:`popbal.dem.segregation` — centred differences of the tracks at a lag of
@@ -17,15 +35,12 @@ Method: that of ``validation/dem/segregation.py`` with the functions of
 velocity autocorrelation, regression through the origin on each form (one
 coefficient, sign free) on the interior blocks (and without the surface
 layer), 95 % block bootstrap over 10 s stretches of the tracks, and the
-coefficient of each run (seed) and of each intruder alone. The GT2 field is
-that of its two intruder runs merged (the disk belt's intruder-free field
-run is used for its case, as in ``segregation.py``); the GT2 tracks are also
-regressed on the intruder-free 15 s field of ``gt2_tune3`` as a check, and
-the disk belt's on its intruder runs' own fields. Besides the interior blocks
-and those below the surface layer, the fits are repeated on the blocks where
-(∇·K)_z < 0 (K falls upward, so that 'up' and 'towards higher K' disagree)
-and where it is > 0, and each kinetic-stress form is fitted together with
-the shear-rate gravity form (two coefficients, bootstrap intervals).
+coefficient of each run (seed) and of each intruder alone. Besides the
+interior blocks and those below the surface layer, the fits are repeated on
+the blocks where (∇·K)_z < 0 (K falls upward, so that 'up' and 'towards
+higher K' disagree) and where it is > 0, and each kinetic-stress form is
+fitted together with the shear-rate gravity form (two coefficients,
+bootstrap intervals).
 """
 
 from __future__ import annotations
@@ -44,6 +59,7 @@ from segregation import _plain, block_masks  # the same blocks and JSON conversi
 
 from popbal.dem import load_run
 from popbal.dem.field import dem_field, merged_ensemble
+from popbal.dem.intruders import meeting_fraction
 from popbal.dem.segregation import (
     FORMS,
     block_sums,
@@ -66,15 +82,25 @@ from popbal.statistics import middle_profile
 HERE = Path(__file__).resolve().parent
 RESULTS = HERE.parent / "results"
 RUNS = HERE / "runs"
+#: The GT2 intruder runs of each size (runs not (yet) stored are left out).
+GT2_RUNS = {
+    1.6: ("gt2_mixa", "gt2_mixb"),
+    2.1: ("gt2_mixa", "gt2_mixb"),
+    3.4: ("gt2_mixa", "gt2_mixb"),
+    4.9: ("gt2_s4.9", "gt2_s4.9b"),
+}
+SIZES = tuple(GT2_RUNS)
+#: The GT2 field: all four GT2 intruder runs merged.
+GT2_FIELD = ("gt2_s4.9", "gt2_s4.9b", "gt2_mixa", "gt2_mixb")
+#: The 4.9 comparison: name → (field runs, merged; intruder runs; size ratio).
 RATIO = 4.9
-#: The cases: name → (field runs, merged; intruder runs). Runs not (yet) stored are left out.
 CASES = {
-    "gt2": (("gt2_s4.9", "gt2_s4.9b"), ("gt2_s4.9", "gt2_s4.9b")),
+    "gt2": (("gt2_s4.9", "gt2_s4.9b"), ("gt2_s4.9", "gt2_s4.9b"), RATIO),
     # check: the same tracks on the intruder-free 15 s field of the same cell (another seed)
-    "gt2 on gt2_tune3 field": (("gt2_tune3",), ("gt2_s4.9", "gt2_s4.9b")),
-    "disks": (("field",), ("s4.9", "s4.9b")),
+    "gt2 on gt2_tune3 field": (("gt2_tune3",), ("gt2_s4.9", "gt2_s4.9b"), RATIO),
+    "disks": (("field",), ("s4.9", "s4.9b"), RATIO),
     # check: the disk belt's tracks on the field of their own runs (the intruders in it), as for the GT2 case
-    "disks on own field": (("s4.9", "s4.9b"), ("s4.9", "s4.9b")),
+    "disks on own field": (("s4.9", "s4.9b"), ("s4.9", "s4.9b"), RATIO),
 }
 BLOCK = 3
 LAGS = (1, 2, 5, 10)
@@ -95,17 +121,102 @@ VARIANTS = {
 UNITS = {"kinetic_stress": "s", "density_weighted": "s", "shear_gravity": "–", "pressure_gravity": "–"}
 
 
-def observed(sums: Any, weights: np.ndarray | None, x_edges: np.ndarray, z_edges: np.ndarray, f: float, tau: float) -> dict[str, np.ndarray]:
-    """Block count, w − ū, ∇ln P, û_obs = w − ū + f τ p_k ∇ln P and the forms (times their size factor)."""
-    count, mean = sums.means(weights)
-    grad = log_density_gradient(count.reshape(sums.shape), x_edges, z_edges).reshape(-1, 2)
-    return {
-        "count": count,
-        "plain": mean[:, 0:2],
-        "gradient": grad,
-        "target": mean[:, 0:2] + (f * tau * mean[:, 2])[:, None] * grad,
-        "features": mean[:, 3:],
-    }
+@dataclasses.dataclass(frozen=True, eq=False)
+class FieldSetup:
+    """A field run (merged), its closures sampled on cells and the blocks of the fits."""
+
+    names: tuple[str, ...]
+    field: Any
+    report: Any
+    diameter: float
+    arrays: np.ndarray
+    x_edges: np.ndarray
+    z_edges: np.ndarray
+    masks: dict[str, np.ndarray]
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Part:
+    """One size's block sums at one lag, with what û_obs needs (f, τ) and each unit's track."""
+
+    sums: Any
+    ratio: float
+    tau: float
+    track_of_unit: np.ndarray
+
+    @property
+    def f(self) -> float:
+        return 1.0 / self.ratio
+
+
+def merged_run(names: tuple[str, ...]) -> Any:
+    """The stored run of ``names[0]`` with the ensembles of all the runs merged (first halves together, second halves together)."""
+    runs = [load_run(RUNS / f"{name}.npz") for name in names]
+    if len(runs) == 1:
+        return runs[0]
+    halves = tuple(merged_ensemble(tuple(run.halves[k] for run in runs)) for k in range(2))
+    return dataclasses.replace(runs[0], halves=halves, times=np.concatenate([run.times for run in runs]))
+
+
+def field_setup(names: tuple[str, ...]) -> FieldSetup:
+    """The field of the merged runs ``names``, its closure drivers on cells, and the block masks."""
+    field_run = merged_run(names)
+    field, report = dem_field(field_run)
+    cell = field_run.provenance["cell"]
+    diameter = float(cell["diameter"])
+    tilt = math.radians(cell["tilt"])
+    gravity = (math.sin(tilt), -math.cos(tilt))
+    grid = field.grid
+    closures = closure_fields(field, report.packing_fraction, gravity, diameter)
+    ux, uz = field.cell_velocity
+    arrays = np.concatenate([np.stack([ux, uz, field.kinetic_pressure])] + [closures[name] for name in FORMS])
+    x_edges, z_edges = coarse_edges(grid.x_edges, BLOCK), coarse_edges(grid.z_edges, BLOCK)
+    masks = block_masks(field, report, x_edges, z_edges, diameter)
+    # where (∇·K)_z, averaged over the block's bed cells, points down (K falls upward) or up
+    nbx, nbz = x_edges.size - 1, z_edges.size - 1
+    driver = np.where(grid.mask, closures["kinetic_stress"][1], 0.0)[: nbx * BLOCK, : nbz * BLOCK]
+    cells = grid.mask[: nbx * BLOCK, : nbz * BLOCK].reshape(nbx, BLOCK, nbz, BLOCK).sum(axis=(1, 3))
+    block_z = driver.reshape(nbx, BLOCK, nbz, BLOCK).sum(axis=(1, 3)) / np.maximum(cells, 1)
+    masks["k_falls_upward"] = masks["interior"] & (block_z < 0)
+    masks["k_rises_upward"] = masks["interior"] & (block_z > 0)
+    return FieldSetup(names, field, report, diameter, arrays, x_edges, z_edges, masks)
+
+
+def size_tracks(run_names: tuple[str, ...], ratio: float) -> tuple[list[np.ndarray], list[np.ndarray], float]:
+    """The tracks of the intruders of size ``ratio`` in each run (selected by their own size ratio), every intruder's tracks, the interval."""
+    tracks, everyone, intervals = [], [], set()
+    for name in run_names:
+        run = load_run(RUNS / f"{name}.npz")
+        chosen = np.isclose(run.intruder_ratios, ratio)
+        if not chosen.any():
+            raise ValueError(f"{name} has no intruders of s/s̄ = {ratio:g} (its sizes: {sorted(set(run.intruder_ratios.tolist()))})")
+        tracks.append(run.intruder_positions[:, chosen])
+        everyone.append((run.intruder_positions, run.intruder_ratios))
+        intervals.add(round(float(run.provenance["sample_interval"]), 12))
+    if len(intervals) != 1:
+        raise ValueError(f"the runs {run_names} have different sample intervals: {sorted(intervals)}")
+    return tracks, everyone, intervals.pop()
+
+
+def near_contact_fraction(runs: list[tuple[np.ndarray, np.ndarray]], diameter: float) -> float | None:
+    """Fraction of all frames in which two intruders of a run are within a bulk grain of touching (None: one intruder per run)."""
+    frames = [(positions.shape[0], meeting_fraction(positions, ratios, diameter)) for positions, ratios in runs if positions.shape[1] > 1]
+    total = sum(n for n, _ in frames)
+    return sum(n * share for n, share in frames) / total if total else None
+
+
+def observed(parts: list[Part], weights: list[np.ndarray | None], setup: FieldSetup) -> dict[str, np.ndarray]:
+    """Block count, w − ū, ∇ln P, û_obs = w − ū + f τ p_k ∇ln P and the forms (times their size factor), stacked over the parts."""
+    out: dict[str, list[np.ndarray]] = {key: [] for key in ("count", "plain", "gradient", "target", "features")}
+    for part, w in zip(parts, weights):
+        count, mean = part.sums.means(w)
+        grad = log_density_gradient(count.reshape(part.sums.shape), setup.x_edges, setup.z_edges).reshape(-1, 2)
+        out["count"].append(count)
+        out["plain"].append(mean[:, 0:2])
+        out["gradient"].append(grad)
+        out["target"].append(mean[:, 0:2] + (part.f * part.tau * mean[:, 2])[:, None] * grad)
+        out["features"].append(mean[:, 3:])
+    return {key: np.concatenate(value) for key, value in out.items()}
 
 
 def bootstrap_statistic(fits: dict[str, Any]) -> list[float]:
@@ -117,10 +228,10 @@ def bootstrap_statistic(fits: dict[str, Any]) -> list[float]:
     )
 
 
-def fit_forms(sums: Any, weights: np.ndarray | None, mask: np.ndarray, x_edges: np.ndarray, z_edges: np.ndarray, f: float, tau: float) -> dict[str, Any]:
-    """Each form alone on û_obs, and jointly with ∇ln P on w − ū (D free)."""
-    blocks = observed(sums, weights, x_edges, z_edges, f, tau)
-    w = np.where(mask.ravel(), blocks["count"], 0.0)
+def fit_forms(parts: list[Part], weights: list[np.ndarray | None], mask: np.ndarray, setup: FieldSetup) -> dict[str, Any]:
+    """Each form alone on û_obs, the pairs of COMBINED, and each form jointly with ∇ln P on w − ū (D free)."""
+    blocks = observed(parts, weights, setup)
+    w = np.where(np.tile(mask.ravel(), len(parts)), blocks["count"], 0.0)
     good = (w > 0) & np.all(np.isfinite(blocks["target"]), axis=1)
     out: dict[str, Any] = {
         "mean_observed": np.average(blocks["target"][good], axis=0, weights=w[good]).tolist(),
@@ -145,142 +256,350 @@ def fit_forms(sums: Any, weights: np.ndarray | None, mask: np.ndarray, x_edges: 
     return out
 
 
-def merged_run(names: tuple[str, ...]) -> Any:
-    """The stored run of ``names[0]`` with the ensembles of all the runs merged (first halves together, second halves together)."""
-    runs = [load_run(RUNS / f"{name}.npz") for name in names]
-    if len(runs) == 1:
-        return runs[0]
-    halves = tuple(merged_ensemble(tuple(run.halves[k] for run in runs)) for k in range(2))
-    return dataclasses.replace(runs[0], halves=halves, times=np.concatenate([run.times for run in runs]))
+def interval_fits(parts: list[Part], setup: FieldSetup, rng: np.random.Generator, *, intervals: bool) -> dict[str, Any]:
+    """The fits on every block mask; with ``intervals`` the block bootstrap, the fit of each run (the g-th of every part) and of each intruder (one part)."""
+    result = {}
+    everything: list[np.ndarray | None] = [None] * len(parts)
+    for variant, mask in setup.masks.items():
+        fits = fit_forms(parts, everything, mask, setup)
+        if intervals:
+            draws = unit_bootstrap(
+                [part.sums.counts.shape[0] for part in parts],
+                lambda weights: bootstrap_statistic(fit_forms(parts, weights, mask, setup)),
+                N_BOOT,
+                rng,
+            )
+            for k, pair in enumerate(COMBINED):
+                columns = draws[:, len(FORMS) + 2 * k : len(FORMS) + 2 * k + 2]
+                fits[" + ".join(pair)]["intervals"] = np.percentile(columns, [2.5, 97.5], axis=0).T.tolist()
+            fits["mean_observed_interval"] = np.percentile(draws[:, len(FORMS) + 2 * len(COMBINED) :], [2.5, 97.5], axis=0).T.tolist()
+            groups = [part.sums.unit_group for part in parts]
+
+            def alone(select: list[np.ndarray]) -> dict[str, Any]:
+                return fit_forms(parts, [s.astype(float) for s in select], mask, setup)
+
+            per_run = [alone([group == g for group in groups]) for g in np.unique(np.concatenate(groups))]
+            per_track = [alone([parts[0].track_of_unit == t]) for t in np.unique(parts[0].track_of_unit)] if len(parts) == 1 else []
+            for k, name in enumerate(FORMS):
+                fits[name]["interval"] = np.percentile(draws[:, k], [2.5, 97.5]).tolist()
+                fits[name]["bootstrap_positive"] = float(np.mean(draws[:, k] > 0))
+                fits[name]["per_run"] = [item[name]["coefficient"] for item in per_run]
+                fits[name]["per_track"] = [item[name]["coefficient"] for item in per_track]
+            for pair in COMBINED:
+                fits[" + ".join(pair)]["per_run"] = [item[" + ".join(pair)]["coefficients"] for item in per_run]
+        result[variant] = fits
+    return result
 
 
-def analyse(field_names: tuple[str, ...], run_names: tuple[str, ...], rng: np.random.Generator) -> dict[str, Any]:
-    """The regression of one case (field runs, intruder runs of size RATIO)."""
-    field_run = merged_run(field_names)
-    field, report = dem_field(field_run)
-    cell = field_run.provenance["cell"]
-    diameter = float(cell["diameter"])
-    tilt = math.radians(cell["tilt"])
-    gravity = (math.sin(tilt), -math.cos(tilt))
-    grid = field.grid
-    closures = closure_fields(field, report.packing_fraction, gravity, diameter)
-    ux, uz = field.cell_velocity
-    arrays = np.concatenate([np.stack([ux, uz, field.kinetic_pressure])] + [closures[name] for name in FORMS])
-    x_edges, z_edges = coarse_edges(grid.x_edges, BLOCK), coarse_edges(grid.z_edges, BLOCK)
-    masks = block_masks(field, report, x_edges, z_edges, diameter)
-    # where (∇·K)_z, averaged over the block's bed cells, points down (K falls upward) or up
-    nbx, nbz = x_edges.size - 1, z_edges.size - 1
-    driver = np.where(grid.mask, closures["kinetic_stress"][1], 0.0)[: nbx * BLOCK, : nbz * BLOCK]
-    cells = grid.mask[: nbx * BLOCK, : nbz * BLOCK].reshape(nbx, BLOCK, nbz, BLOCK).sum(axis=(1, 3))
-    block_z = driver.reshape(nbx, BLOCK, nbz, BLOCK).sum(axis=(1, 3)) / np.maximum(cells, 1)
-    masks["k_falls_upward"] = masks["interior"] & (block_z < 0)
-    masks["k_rises_upward"] = masks["interior"] & (block_z > 0)
-    tracks, interval = [], None
-    for name in run_names:
-        run = load_run(RUNS / f"{name}.npz")
-        tracks.append(run.intruder_positions[:, np.isclose(run.intruder_ratios, RATIO)])
-        interval = float(run.provenance["sample_interval"])
-    f = 1.0 / RATIO
+def analyse(
+    setup: FieldSetup, run_names: tuple[str, ...], ratio: float, rng: np.random.Generator
+) -> tuple[dict[str, Any], dict[int, Part]]:
+    """The regression of the intruders of size ``ratio`` in the runs ``run_names`` on the field ``setup``, and its parts per lag (for pooling)."""
+    grid = setup.field.grid
+    tracks, everyone, interval = size_tracks(run_names, ratio)
+    f = 1.0 / ratio
     # τ from the velocity autocorrelation of the lag-1 velocities minus their block mean
     samples1 = centred_velocities(tracks, interval, 1, UNIT)
-    values1 = cell_values(grid, arrays, samples1.position)
-    _, w1 = block_sums(samples1, samples1.velocity, x_edges, z_edges).means()
-    block = bin_positions(samples1.position[:, 0], samples1.position[:, 1], x_edges, z_edges)
+    values1 = cell_values(grid, setup.arrays, samples1.position)
+    _, w1 = block_sums(samples1, samples1.velocity, setup.x_edges, setup.z_edges).means()
+    block = bin_positions(samples1.position[:, 0], samples1.position[:, 1], setup.x_edges, setup.z_edges)
     fluct = samples1.velocity - np.where(block[:, None] >= 0, w1[np.maximum(block, 0)], np.nan)
     vacf = velocity_autocorrelation(samples1.per_track(fluct), VACF_FRAMES)
     diffusivity = green_kubo_diffusivity(vacf, interval)
     path_pk = float(np.nanmean(values1[:, 2]))
     tau = float(diffusivity.mean()) / (f * path_pk)
+    sizes_in_runs = sorted({float(r) for _, ratios in everyone for r in ratios})
     entry: dict[str, Any] = {
-        "field_run": " + ".join(field_names),
+        "size_ratio": ratio,
+        "field_run": " + ".join(setup.names),
         "runs": list(run_names),
+        "intruders_per_run": [int(t.shape[1]) for t in tracks],
+        "sizes_in_runs": sizes_in_runs,
         "intruder_seconds": float(sum(t.shape[0] * t.shape[1] for t in tracks) * interval),
         "velocity_correlation_time": correlation_time(vacf, interval).tolist(),
         "diffusivity": diffusivity.tolist(),
         "path_mean_kinetic_pressure": path_pk,
         "tau": tau,
         "centroid": np.nanmean(np.concatenate([t.reshape(-1, 2) for t in tracks]), axis=0).tolist(),
-        "near_contact_fraction": near_contact_fraction(tracks, RATIO * diameter + diameter),
+        "near_contact_fraction": near_contact_fraction([(t, np.full(t.shape[1], ratio)) for t in tracks], setup.diameter),
+        "near_contact_fraction_any_size": near_contact_fraction(everyone, setup.diameter) if len(sizes_in_runs) > 1 else None,
         "lags": {},
     }
+    parts = {}
     for lag in LAGS:
         samples = samples1 if lag == 1 else centred_velocities(tracks, interval, lag, UNIT)
-        values = values1 if lag == 1 else cell_values(grid, arrays, samples.position)
+        values = values1 if lag == 1 else cell_values(grid, setup.arrays, samples.position)
         columns = [samples.velocity - values[:, 0:2], values[:, 2:3]]
-        columns += [size_factor(name, RATIO) * values[:, 3 + 2 * k : 5 + 2 * k] for k, name in enumerate(FORMS)]
-        sums = block_sums(samples, np.hstack(columns), x_edges, z_edges)
-        result = {}
-        for variant, mask in masks.items():
-            fits = fit_forms(sums, None, mask, x_edges, z_edges, f, tau)
-            if lag == MAIN_LAG:
-                draws = unit_bootstrap(
-                    [sums.counts.shape[0]],
-                    lambda weights: bootstrap_statistic(fit_forms(sums, weights[0], mask, x_edges, z_edges, f, tau)),
-                    N_BOOT,
-                    rng,
-                )
-                for k, pair in enumerate(COMBINED):
-                    columns_ = draws[:, len(FORMS) + 2 * k : len(FORMS) + 2 * k + 2]
-                    fits[" + ".join(pair)]["intervals"] = np.percentile(columns_, [2.5, 97.5], axis=0).T.tolist()
-                observed_draws = draws[:, len(FORMS) + 2 * len(COMBINED) :]
-                fits["mean_observed_interval"] = np.percentile(observed_draws, [2.5, 97.5], axis=0).T.tolist()
-                # each intruder (GT2: three in one run) or each run (disks: one intruder each) alone
-                track_of_unit = np.zeros(samples.n_units, int)
-                track_of_unit[samples.unit] = samples.track
-                for k, name in enumerate(FORMS):
-                    fits[name]["per_run"] = [
-                        fit_forms(sums, (sums.unit_group == g).astype(float), mask, x_edges, z_edges, f, tau)[name]["coefficient"]
-                        for g in np.unique(sums.unit_group)
-                    ]
-                    fits[name]["interval"] = np.percentile(draws[:, k], [2.5, 97.5]).tolist()
-                    fits[name]["bootstrap_positive"] = float(np.mean(draws[:, k] > 0))
-                    fits[name]["per_track"] = [
-                        fit_forms(sums, (track_of_unit == t).astype(float), mask, x_edges, z_edges, f, tau)[name]["coefficient"]
-                        for t in np.unique(track_of_unit)
-                    ]
-            result[variant] = fits
-        entry["lags"][lag] = result
+        columns += [size_factor(name, ratio) * values[:, 3 + 2 * k : 5 + 2 * k] for k, name in enumerate(FORMS)]
+        track_of_unit = np.zeros(samples.n_units, int)
+        track_of_unit[samples.unit] = samples.track
+        parts[lag] = Part(block_sums(samples, np.hstack(columns), setup.x_edges, setup.z_edges), ratio, tau, track_of_unit)
+        entry["lags"][lag] = interval_fits([parts[lag]], setup, rng, intervals=lag == MAIN_LAG)
+    entry.update(field_summary(setup))
+    return entry, parts
+
+
+def field_summary(setup: FieldSetup) -> dict[str, Any]:
+    """Where K falls upward (block centres) and the field's checks and p_k profile."""
+    x_edges, z_edges = setup.x_edges, setup.z_edges
     xc, zc = 0.5 * (x_edges[1:] + x_edges[:-1]), 0.5 * (z_edges[1:] + z_edges[:-1])
-    where = np.nonzero(masks["k_falls_upward"])
-    entry["k_falls_upward_blocks"] = {
-        "n": int(where[0].size),
-        "x": xc[where[0]].tolist(),
-        "z": zc[where[1]].tolist(),
-        "share_in_middle_60": float(np.mean((xc[where[0]] > 0.2 * x_edges[-1]) & (xc[where[0]] < 0.8 * x_edges[-1]))) if where[0].size else 0.0,
+    where = np.nonzero(setup.masks["k_falls_upward"])
+    middle = (xc[where[0]] > 0.2 * x_edges[-1]) & (xc[where[0]] < 0.8 * x_edges[-1])
+    return {
+        "k_falls_upward_blocks": {
+            "n": int(where[0].size),
+            "x": xc[where[0]].tolist(),
+            "z": zc[where[1]].tolist(),
+            "share_in_middle_60": float(np.mean(middle)) if where[0].size else 0.0,
+        },
+        "field": {
+            "surface_tilt": setup.report.surface_tilt,
+            "belt_slip": setup.report.belt_slip,
+            "kinetic_pressure_profile": middle_profile(setup.field.grid, setup.field.kinetic_pressure).tolist(),
+            "z": setup.field.grid.z.tolist(),
+        },
     }
-    entry["field"] = {
-        "surface_tilt": report.surface_tilt,
-        "belt_slip": report.belt_slip,
-        "kinetic_pressure_profile": middle_profile(field.grid, field.kinetic_pressure).tolist(),
-        "z": grid.z.tolist(),
+
+
+def stored(names: tuple[str, ...]) -> tuple[str, ...]:
+    """The runs of ``names`` whose files exist."""
+    return tuple(n for n in names if (RUNS / f"{n}.npz").is_file())
+
+
+def analyse_sizes() -> dict[str, Any]:
+    """Every GT2 size on the merged GT2 field (with intervals), pooled, and each size on the field of its own runs."""
+    field_names = stored(GT2_FIELD)
+    sizes = {ratio: stored(runs) for ratio, runs in GT2_RUNS.items()}
+    sizes = {ratio: runs for ratio, runs in sizes.items() if runs}
+    if not field_names or not sizes:
+        return {}
+    setup = field_setup(field_names)
+    out: dict[str, Any] = {"field_runs": list(field_names), "sizes": {}, "own_field": {}}
+    pooled_parts: dict[int, list[Part]] = {lag: [] for lag in LAGS}
+    own_setups: dict[tuple[str, ...], FieldSetup] = {}
+    for ratio, runs in sizes.items():
+        entry, parts = analyse(setup, runs, ratio, np.random.default_rng([BOOTSTRAP_SEED, 100, round(100 * ratio)]))
+        out["sizes"][f"{ratio:g}"] = entry
+        for lag, part in parts.items():
+            pooled_parts[lag].append(part)
+        if runs != field_names:
+            if runs not in own_setups:
+                own_setups[runs] = field_setup(runs)
+            check, _ = analyse(own_setups[runs], runs, ratio, np.random.default_rng([BOOTSTRAP_SEED, 200, round(100 * ratio)]))
+            out["own_field"][f"{ratio:g}"] = check
+    rng = np.random.default_rng([BOOTSTRAP_SEED, 100])
+    out["pooled"] = {
+        "runs_per_set": [[runs[g] for runs in sizes.values() if g < len(runs)] for g in range(max(len(r) for r in sizes.values()))],
+        "lags": {lag: interval_fits(parts, setup, rng, intervals=lag == MAIN_LAG) for lag, parts in pooled_parts.items()},
     }
-    return entry
+    out.update(field_summary(setup))
+    return out
 
 
-def near_contact_fraction(tracks: list[np.ndarray], distance: float) -> float | None:
-    """Fraction of the frames in which two intruders of a run are closer than ``distance`` (None: one intruder per run)."""
-    hits, frames = 0, 0
-    for positions in tracks:
-        n = positions.shape[1]
-        if n < 2:
-            continue
-        gaps = [np.hypot(*(positions[:, i] - positions[:, j]).T) for i in range(n) for j in range(i + 1, n)]
-        hits += int(np.sum(np.min(gaps, axis=0) < distance))
-        frames += positions.shape[0]
-    return hits / frames if frames else None
+def _interval(values: list[float]) -> str:
+    return "[{:+.3g}, {:+.3g}]".format(*values)
 
 
-def markdown(record: dict[str, Any]) -> str:
-    interval = record["sample_interval"]
+def _values(values: list[float]) -> str:
+    return ", ".join(f"{b:+.3g}" for b in values)
+
+
+def sign_word(interval: list[float]) -> str:
+    """'positive' / 'negative' if the 95 % interval excludes 0, else 'unresolved'."""
+    low, high = interval
+    return "positive" if low > 0 else "negative" if high < 0 else "unresolved (the interval contains 0)"
+
+
+def sizes_markdown(gt2: dict[str, Any], interval: float) -> list[str]:
+    """The tables of all GT2 sizes on the merged field, pooled, and the check on each size's own field."""
+    lag = MAIN_LAG
+    rows = list(gt2["sizes"].items()) + [("pooled", gt2["pooled"])]
+    pair_ks, pair_dw = (" + ".join(pair) for pair in COMBINED)
     lines = [
-        "# The segregation velocity of s/s̄ = 4.9 intruders with the GT2-like belt",
         "",
-        f"Written by `{record['command']}` in {record['wall_time']:.0f} s. Method: the docstring of "
-        "`validation/dem/gt2_segregation.py` (that of `validation/dem/segregation.py`, functions of "
-        f"`popbal.dem.segregation`): blocks of {BLOCK * 4} mm, centred differences at lag {MAIN_LAG * interval:.2f} s, "
-        f"95 % block bootstrap ({N_BOOT} resamples of {UNIT:.0f} s stretches of the tracks), the coefficient of each "
-        "run (seed) and of each intruder alone. β > 0: large intruders go up the gradient of the form "
-        "(for the kinetic-stress forms: towards higher K, β = +1/c); β < 0: towards lower K (β = −1/c).",
+        f"## All sizes on the GT2 field ({' + '.join(gt2['field_runs'])}, merged)",
+        "",
+        f"Field: surface tilt against the base {gt2['field']['surface_tilt']:+.1f}°, lowest row at "
+        f"{gt2['field']['belt_slip']:.2f} of the belt speed. 'within a grain': frames in which two intruders of the "
+        "size (of any size: all nine of a mixed run) are within a bulk grain of touching.",
+        "",
+        "| s/s̄ | runs | intruders per run | intruder-s | centroid x, z (mm) | within a grain (same size) | (any size) "
+        "| τ_v x, z (s) | D_xx, D_zz (m²/s) | ⟨p_k⟩ path (m²/s²) | τ = D/(f ⟨p_k⟩) (s) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for size, entry in gt2["sizes"].items():
+        d, tv = entry["diffusivity"], entry["velocity_correlation_time"]
+        cx, cz = entry["centroid"]
+        near, any_size = entry["near_contact_fraction"], entry["near_contact_fraction_any_size"]
+        lines.append(
+            f"| {size} | {', '.join(entry['runs'])} | {', '.join(map(str, entry['intruders_per_run']))} | {entry['intruder_seconds']:.0f} "
+            f"| {cx * 1e3:.0f}, {cz * 1e3:.0f} | {'–' if near is None else format(near, '.1%')} "
+            f"| {'–' if any_size is None else format(any_size, '.1%')} | {tv[0]:.3f}, {tv[1]:.3f} | {d[0]:.2e}, {d[1]:.2e} "
+            f"| {entry['path_mean_kinetic_pressure']:.2e} | {entry['tau']:.3f} |"
+        )
+    lines += [
+        "",
+        f"### Each form alone, interior blocks, lag {lag * interval:.2f} s",
+        "",
+        "| s/s̄ | form | β | 95 % bootstrap | bootstrap share > 0 | per run | per intruder | 1/β (1/s) | R² centred | R² uncentred "
+        "| β below the surface layer | blocks |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for size, entry in rows:
+        fits = entry["lags"][lag]
+        for name in FORMS:
+            fit = fits["interior"][name]
+            inverse = f"{1 / fit['coefficient']:+.3g}" if UNITS[name] == "s" else ""
+            lines.append(
+                f"| {size} | {name} | {fit['coefficient']:+.3g} {UNITS[name]} | {_interval(fit['interval'])} | {fit['bootstrap_positive']:.2f} "
+                f"| {_values(fit['per_run'])} | {_values(fit['per_track'])} | {inverse} | {fit['r2']:.3f} | {fit['r2_uncentred']:.3f} "
+                f"| {fits['no_surface'][name]['coefficient']:+.3g} | {fit['n_blocks']} |"
+            )
+    lines += [
+        "",
+        f"### Two forms together, interior blocks, lag {lag * interval:.2f} s (β [95 %], per run)",
+        "",
+        f"| s/s̄ | {pair_ks}: kinetic_stress | shear_gravity | R² centred (uncentred) | {pair_dw}: density_weighted | shear_gravity "
+        "| R² centred (uncentred) |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for size, entry in rows:
+        fits = entry["lags"][lag]["interior"]
+        cells = []
+        for pair in (pair_ks, pair_dw):
+            both = fits[pair]
+            for k in range(2):
+                cells.append(
+                    f"{both['coefficients'][k]:+.3g} {_interval(both['intervals'][k])} ({_values([b[k] for b in both['per_run']])})"
+                )
+            cells.append(f"{both['r2']:.3f} ({both['r2_uncentred']:.3f})")
+        lines.append(f"| {size} | " + " | ".join(cells) + " |")
+    lines += [
+        "",
+        f"### Where K falls upward ((∇·K)_z < 0: 'up' and 'towards higher K' disagree), lag {lag * interval:.2f} s",
+        "",
+        "| s/s̄ | blocks | mean û_obs,z (mm/s) [95 %] | mean (1 − f)(∇·K)_z (m/s²) | kinetic_stress β [95 %] | shear_gravity β [95 %] "
+        "| where K rises upward: kinetic_stress β [95 %] | shear_gravity β [95 %] |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for size, entry in rows:
+        down, up = entry["lags"][lag]["k_falls_upward"], entry["lags"][lag]["k_rises_upward"]
+        lz, hz = down["mean_observed_interval"][1]
+        lines.append(
+            f"| {size} | {down['kinetic_stress']['n_blocks']} | {down['mean_observed'][1] * 1e3:+.1f} [{lz * 1e3:+.1f}, {hz * 1e3:+.1f}] "
+            f"| {down['kinetic_stress']['mean_feature'][1]:+.4f} "
+            f"| {down['kinetic_stress']['coefficient']:+.3g} {_interval(down['kinetic_stress']['interval'])} "
+            f"| {down['shear_gravity']['coefficient']:+.3g} {_interval(down['shear_gravity']['interval'])} "
+            f"| {up['kinetic_stress']['coefficient']:+.3g} {_interval(up['kinetic_stress']['interval'])} "
+            f"| {up['shear_gravity']['coefficient']:+.3g} {_interval(up['shear_gravity']['interval'])} |"
+        )
+    blocks = gt2["k_falls_upward_blocks"]
+    if blocks["n"]:
+        lines += [
+            "",
+            f"The field has {blocks['n']} interior blocks where K falls upward, centres at z = {min(blocks['z']) * 1e3:.0f}–"
+            f"{max(blocks['z']) * 1e3:.0f} mm (median {np.median(blocks['z']) * 1e3:.0f} mm), "
+            f"{blocks['share_in_middle_60']:.0%} in the middle 60 % of the cell.",
+        ]
+    lines += [
+        "",
+        "Mean û_obs over the interior blocks (mm/s, x and z) [95 %]: "
+        + "; ".join(
+            "{}: ({:+.1f} [{:+.1f}, {:+.1f}], {:+.1f} [{:+.1f}, {:+.1f}])".format(
+                size,
+                e["lags"][lag]["interior"]["mean_observed"][0] * 1e3,
+                *(np.array(e["lags"][lag]["interior"]["mean_observed_interval"][0]) * 1e3),
+                e["lags"][lag]["interior"]["mean_observed"][1] * 1e3,
+                *(np.array(e["lags"][lag]["interior"]["mean_observed_interval"][1]) * 1e3),
+            )
+            for size, e in rows
+        )
+        + ". Gravity points along (sin θ, −cos θ) = (+0.41, −0.91) at 24.5°.",
+        "",
+        "### Lag check (interior blocks, β of each form at each lag)",
+        "",
+        "| s/s̄ | form | " + " | ".join(f"{k * interval:.2f} s" for k in LAGS) + " |",
+        "|---|---|" + "---|" * len(LAGS),
+    ]
+    for size, entry in rows:
+        for name in FORMS:
+            lines.append(
+                f"| {size} | {name} | " + " | ".join(f"{entry['lags'][k]['interior'][name]['coefficient']:+.3g}" for k in LAGS) + " |"
+            )
+    if gt2["own_field"]:
+        lines += [
+            "",
+            f"### Check: each size on the field of its own two runs (interior blocks, lag {lag * interval:.2f} s)",
+            "",
+            "| s/s̄ | field | τ (s) | kinetic_stress β [95 %] | R² | shear_gravity β [95 %] | R² | together: kinetic_stress | shear_gravity |",
+            "|---|---|---|---|---|---|---|---|---|",
+        ]
+        for size, entry in gt2["own_field"].items():
+            fits = entry["lags"][lag]["interior"]
+            ks, sg, both = fits["kinetic_stress"], fits["shear_gravity"], fits[pair_ks]
+            lines.append(
+                f"| {size} | {entry['field_run']} | {entry['tau']:.3f} | {ks['coefficient']:+.3g} {_interval(ks['interval'])} | {ks['r2']:.3f} "
+                f"| {sg['coefficient']:+.3g} {_interval(sg['interval'])} | {sg['r2']:.3f} "
+                f"| {both['coefficients'][0]:+.3g} {_interval(both['intervals'][0])} | {both['coefficients'][1]:+.3g} {_interval(both['intervals'][1])} |"
+            )
+        lines.append("")
+        lines.append(
+            "(4.9 on the field of its own runs is the case `gt2` of the 4.9 comparison below.)" if "4.9" not in gt2["own_field"] else ""
+        )
+    lines += sizes_findings(gt2)
+    return lines
+
+
+def sizes_findings(gt2: dict[str, Any]) -> list[str]:
+    """The signs per size and pooled, and whether the kinetic-stress form holds, in sentences built from the numbers."""
+    lag = MAIN_LAG
+    pair = " + ".join(COMBINED[0])
+    rows = list(gt2["sizes"].items()) + [("pooled", gt2["pooled"])]
+    lines = ["", "### What the GT2 sizes show", ""]
+    holds, beaten, negative, rise = [], [], [], []
+    for size, entry in rows:
+        fits = entry["lags"][lag]
+        ks, sg, both = fits["interior"]["kinetic_stress"], fits["interior"]["shear_gravity"], fits["interior"][pair]
+        down = fits["k_falls_upward"]
+        runs_agree = sum(np.sign(b) == np.sign(ks["coefficient"]) for b in ks["per_run"])
+        lines.append(
+            f"- {size}: kinetic_stress alone {ks['coefficient']:+.3g} s {_interval(ks['interval'])} ({sign_word(ks['interval'])}; "
+            f"the same sign in {runs_agree} of {len(ks['per_run'])} runs), c = 1/β = {1 / ks['coefficient']:.3g} 1/s, R² {ks['r2']:.3f} "
+            f"(uncentred {ks['r2_uncentred']:.3f}); shear_gravity {sg['coefficient']:+.3g} {_interval(sg['interval'])}, R² {sg['r2']:.3f} "
+            f"(uncentred {sg['r2_uncentred']:.3f}); together: kinetic_stress {both['coefficients'][0]:+.3g} {_interval(both['intervals'][0])} "
+            f"({sign_word(both['intervals'][0])}), shear_gravity {both['coefficients'][1]:+.3g} {_interval(both['intervals'][1])}; "
+            f"where K falls upward ({down['kinetic_stress']['n_blocks']} blocks) û_obs,z = {down['mean_observed'][1] * 1e3:+.1f} "
+            f"[{down['mean_observed_interval'][1][0] * 1e3:+.1f}, {down['mean_observed_interval'][1][1] * 1e3:+.1f}] mm/s."
+        )
+        if ks["interval"][0] > 0 and all(b > 0 for b in ks["per_run"]):
+            holds.append(size)
+        if sg["r2"] > ks["r2"] and sg["r2_uncentred"] > ks["r2_uncentred"]:
+            beaten.append(size)
+        if both["intervals"][0][1] < 0:
+            negative.append(size)
+        if down["mean_observed_interval"][1][0] > 0:
+            rise.append(size)
+    names = [size for size, _ in rows]
+
+    def which(chosen: list[str]) -> str:
+        if chosen == names:
+            return "every size and pooled"
+        return ", ".join(chosen) if chosen else "no size"
+
+    lines.append(
+        f"- Summary: the kinetic-stress form alone is positive (large → higher K) in the 95 % interval and in every run for "
+        f"{which(holds)}; the shear-rate gravity form has the higher R² (centred and uncentred) for {which(beaten)}; fitted "
+        f"together, the kinetic-stress coefficient is negative (interval below 0) for {which(negative)}; where K falls upward "
+        f"the intruders rise (interval above 0) for {which(rise)}."
+    )
+    return lines
+
+
+def cases_markdown(record: dict[str, Any], interval: float) -> list[str]:
+    """The 4.9 comparison (GT2 and disk belt, several fields), as before the mixed runs."""
+    lines = [
+        "",
+        "## The 4.9 comparison: GT2 and disk belt on several fields",
         "",
         "| case | field run | intruder runs | intruder-s | surface tilt (°) | belt slip | centroid x, z (mm) | frames with intruders within a grain | D_xx, D_zz (m²/s) | τ = D/(f ⟨p_k⟩) (s) |",
         "|---|---|---|---|---|---|---|---|---|---|",
@@ -297,7 +616,7 @@ def markdown(record: dict[str, Any]) -> str:
     for variant, title in VARIANTS.items():
         lines += [
             "",
-            f"## Coefficients on the {title}, lag {MAIN_LAG * interval:.2f} s",
+            f"### Coefficients on the {title}, lag {MAIN_LAG * interval:.2f} s",
             "",
             "| case | form | β | 95 % bootstrap | bootstrap share > 0 | per run | per intruder | 1/β (1/s) | R² centred | R² uncentred | β with D free | −D fitted (m²/s) | blocks |",
             "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
@@ -308,10 +627,8 @@ def markdown(record: dict[str, Any]) -> str:
                 fit = fits[name]
                 inverse = f"{1 / fit['coefficient']:+.3g}" if UNITS[name] == "s" else ""
                 lines.append(
-                    f"| {case} | {name} | {fit['coefficient']:+.3g} {UNITS[name]} | "
-                    "[{:+.3g}, {:+.3g}]".format(*fit["interval"])
-                    + f" | {fit['bootstrap_positive']:.2f} | {', '.join(f'{b:+.3g}' for b in fit['per_run'])} | "
-                    f"{', '.join(f'{b:+.3g}' for b in fit['per_track'])} | {inverse} | "
+                    f"| {case} | {name} | {fit['coefficient']:+.3g} {UNITS[name]} | {_interval(fit['interval'])} | {fit['bootstrap_positive']:.2f} "
+                    f"| {_values(fit['per_run'])} | {_values(fit['per_track'])} | {inverse} | "
                     f"{fit['r2']:.3f} | {fit['r2_uncentred']:.3f} | {fit['joint_coefficient']:+.3g} | {fit['joint_minus_D']:+.2e} | {fit['n_blocks']} |"
                 )
         lines.append("")
@@ -322,8 +639,8 @@ def markdown(record: dict[str, Any]) -> str:
             pairs = "; ".join(
                 f"{' + '.join(pair)}: β = "
                 + ", ".join(
-                    f"{b:+.3g} [{lo:+.3g}, {hi:+.3g}]"
-                    for b, (lo, hi) in zip(fits[" + ".join(pair)]["coefficients"], fits[" + ".join(pair)]["intervals"])
+                    f"{b:+.3g} {_interval(bounds)}"
+                    for b, bounds in zip(fits[" + ".join(pair)]["coefficients"], fits[" + ".join(pair)]["intervals"])
                 )
                 + f", R² {fits[' + '.join(pair)]['r2']:.3f} (uncentred {fits[' + '.join(pair)]['r2_uncentred']:.3f})"
                 for pair in COMBINED
@@ -336,16 +653,10 @@ def markdown(record: dict[str, Any]) -> str:
             )
     lines += [
         "",
-        "Sample-weighted mean of û_obs over the interior blocks (mm/s, x and z): "
+        "Sample-weighted mean of each form (times its size factor) over the interior blocks, x and z: "
         + "; ".join(
-            f"{case}: ({e['lags'][MAIN_LAG]['interior']['mean_observed'][0] * 1e3:+.1f}, {e['lags'][MAIN_LAG]['interior']['mean_observed'][1] * 1e3:+.1f})"
-            for case, e in record["cases"].items()
-        )
-        + ".",
-        "",
-        "Sample-weighted mean of each form (times its size factor) over the same blocks, x and z: "
-        + "; ".join(
-            f"{case}: " + ", ".join(
+            f"{case}: "
+            + ", ".join(
                 f"{name} ({e['lags'][MAIN_LAG]['interior'][name]['mean_feature'][0]:+.3g}, {e['lags'][MAIN_LAG]['interior'][name]['mean_feature'][1]:+.3g})"
                 for name in FORMS
             )
@@ -353,7 +664,7 @@ def markdown(record: dict[str, Any]) -> str:
         )
         + " (m/s² for the kinetic-stress forms, m/s for the gravity ones).",
         "",
-        "## Lag check (interior blocks, β of each form at each lag)",
+        "### Lag check (interior blocks, β of each form at each lag)",
         "",
         "| case | form | " + " | ".join(f"{lag * interval:.2f} s" for lag in LAGS) + " |",
         "|---|---|" + "---|" * len(LAGS),
@@ -364,30 +675,52 @@ def markdown(record: dict[str, Any]) -> str:
                 f"| {case} | {name} | " + " | ".join(f"{entry['lags'][lag]['interior'][name]['coefficient']:+.3g}" for lag in LAGS) + " |"
             )
     lines += findings(record)
-    z = np.array(record["cases"][next(iter(record["cases"]))]["field"]["z"])
-    lines += [
+    return lines
+
+
+def profile_markdown(record: dict[str, Any]) -> list[str]:
+    """p_k(z) of every field used."""
+    columns = {case: e["field"] for case, e in record["cases"].items()}
+    if record.get("gt2"):
+        columns = {"gt2, all four runs": record["gt2"]["field"], **columns}
+    z = np.array(next(iter(columns.values()))["z"])
+    lines = [
         "",
-        "## p_k = tr K / 2 of each case's field (middle 60 % of the cell, 1e-3 m²/s²)",
+        "## p_k = tr K / 2 of each field (middle 60 % of the cell, 1e-3 m²/s²)",
         "",
-        "| z (mm) | " + " | ".join(record["cases"]) + " |",
-        "|---|" + "---|" * len(record["cases"]),
+        "| z (mm) | " + " | ".join(columns) + " |",
+        "|---|" + "---|" * len(columns),
     ]
     for j in range(0, z.size, 2):
-        cells = " | ".join(f"{e['field']['kinetic_pressure_profile'][j] * 1e3:.2f}" for e in record["cases"].values())
+        cells = " | ".join(f"{field['kinetic_pressure_profile'][j] * 1e3:.2f}" for field in columns.values())
         lines.append(f"| {z[j] * 1e3:.0f} | {cells} |")
+    return lines
+
+
+def markdown(record: dict[str, Any]) -> str:
+    interval = record["sample_interval"]
+    lines = [
+        "# The segregation velocity with the GT2-like belt: s/s̄ = " + ", ".join(record.get("gt2", {}).get("sizes", {})),
+        "",
+        f"Written by `{record['command']}` in {record['wall_time']:.0f} s. Method: the docstring of "
+        "`validation/dem/gt2_segregation.py` (that of `validation/dem/segregation.py`, functions of "
+        f"`popbal.dem.segregation`): blocks of {BLOCK * 4} mm, centred differences at lag {MAIN_LAG * interval:.2f} s, "
+        f"95 % block bootstrap ({N_BOOT} resamples of {UNIT:.0f} s stretches of the tracks), the coefficient of each "
+        "run (seed) and of each intruder alone. β > 0: large intruders go up the gradient of the form "
+        "(for the kinetic-stress forms: towards higher K, β = +1/c); β < 0: towards lower K (β = −1/c).",
+    ]
+    if record.get("gt2"):
+        lines += sizes_markdown(record["gt2"], interval)
+    if record["cases"]:
+        lines += cases_markdown(record, interval)
+    lines += profile_markdown(record)
     lines.append("")
     return "\n".join(lines)
 
 
-def sign_word(interval: list[float]) -> str:
-    """'positive' / 'negative' if the 95 % interval excludes 0, else 'unresolved'."""
-    low, high = interval
-    return "positive" if low > 0 else "negative" if high < 0 else "unresolved (the interval contains 0)"
-
-
 def findings(record: dict[str, Any]) -> list[str]:
-    """The signs, in sentences built from the numbers."""
-    lines = ["", "## Signs", ""]
+    """The signs of the 4.9 comparison, in sentences built from the numbers."""
+    lines = ["", "### Signs", ""]
     for case, entry in record["cases"].items():
         fits = entry["lags"][MAIN_LAG]["interior"]
         parts = []
@@ -397,7 +730,7 @@ def findings(record: dict[str, Any]) -> list[str]:
             agree = sum(np.sign(b) == np.sign(fit["coefficient"]) for b in tracks)
             agree_runs = sum(np.sign(b) == np.sign(fit["coefficient"]) for b in runs)
             parts.append(
-                f"{name} {fit['coefficient']:+.3g} [{fit['interval'][0]:+.3g}, {fit['interval'][1]:+.3g}], "
+                f"{name} {fit['coefficient']:+.3g} {_interval(fit['interval'])}, "
                 f"{sign_word(fit['interval'])}, the same sign in {agree_runs} of {len(runs)} runs and "
                 f"{agree} of {len(tracks)} intruders alone"
             )
@@ -410,21 +743,22 @@ def findings(record: dict[str, Any]) -> list[str]:
         down = fits["k_falls_upward"]
         (lz, hz) = down["mean_observed_interval"][1]
         lines.append(
-            f"- {case}, kinetic stress: alone β = {alone['coefficient']:+.3g} [{alone['interval'][0]:+.3g}, "
-            f"{alone['interval'][1]:+.3g}] ({sign_word(alone['interval'])}); fitted together with shear_gravity "
-            f"β = {joint['coefficients'][0]:+.3g} [{joint['intervals'][0][0]:+.3g}, {joint['intervals'][0][1]:+.3g}] "
+            f"- {case}, kinetic stress: alone β = {alone['coefficient']:+.3g} {_interval(alone['interval'])} "
+            f"({sign_word(alone['interval'])}); fitted together with shear_gravity "
+            f"β = {joint['coefficients'][0]:+.3g} {_interval(joint['intervals'][0])} "
             f"({sign_word(joint['intervals'][0])}), shear_gravity {joint['coefficients'][1]:+.3g} "
-            f"[{joint['intervals'][1][0]:+.3g}, {joint['intervals'][1][1]:+.3g}]; on the {down['kinetic_stress']['n_blocks']} "
+            f"{_interval(joint['intervals'][1])}; on the {down['kinetic_stress']['n_blocks']} "
             f"blocks where K falls upward (block centres at z = {min(entry['k_falls_upward_blocks']['z']) * 1e3:.0f}–"
             f"{max(entry['k_falls_upward_blocks']['z']) * 1e3:.0f} mm, median {np.median(entry['k_falls_upward_blocks']['z']) * 1e3:.0f} mm, "
             f"{entry['k_falls_upward_blocks']['share_in_middle_60']:.0%} in the middle 60 % of the cell; "
             f"(1 − f)(∇·K)_z = {down['kinetic_stress']['mean_feature'][1]:+.4f} m/s² on average where the intruders are) "
             f"the intruders move up at {down['mean_observed'][1] * 1e3:+.1f} [{lz * 1e3:+.1f}, {hz * 1e3:+.1f}] mm/s and "
             f"the kinetic-stress β alone is {down['kinetic_stress']['coefficient']:+.3g} "
-            f"[{down['kinetic_stress']['interval'][0]:+.3g}, {down['kinetic_stress']['interval'][1]:+.3g}] "
+            f"{_interval(down['kinetic_stress']['interval'])} "
             f"({sign_word(down['kinetic_stress']['interval'])}), shear_gravity {down['shear_gravity']['coefficient']:+.3g} "
-            f"[{down['shear_gravity']['interval'][0]:+.3g}, {down['shear_gravity']['interval'][1]:+.3g}]."
+            f"{_interval(down['shear_gravity']['interval'])}."
         )
+
     def confounded(case: str) -> bool:
         """Kinetic stress alone positive, beside the gravity form negative, and a rise where K falls upward."""
         fits = record["cases"][case]["lags"][MAIN_LAG]
@@ -450,26 +784,29 @@ def findings(record: dict[str, Any]) -> list[str]:
             verdict = "With the GT2 belt the kinetic-stress form alone has the negative sign (large → lower K)."
         else:
             verdict = "The GT2 runs do not resolve the sign of the kinetic-stress form."
-        lines.append(f"- Conclusion: {verdict}")
+        lines.append(f"- Conclusion (4.9): {verdict}")
     return lines
 
 
 def main() -> None:
     start = time.perf_counter()
     cases = {}
-    for number, (case, (field_names, run_names)) in enumerate(CASES.items()):
-        field_names, run_names = (tuple(n for n in names if (RUNS / f"{n}.npz").is_file()) for names in (field_names, run_names))
+    for number, (case, (field_names, run_names, ratio)) in enumerate(CASES.items()):
+        field_names, run_names = stored(field_names), stored(run_names)
         if not field_names or not run_names:
             print(f"skipping {case}: its run files are missing")
             continue
-        cases[case] = analyse(field_names, run_names, np.random.default_rng([BOOTSTRAP_SEED, number]))
-    if not cases:
+        cases[case], _ = analyse(field_setup(field_names), run_names, ratio, np.random.default_rng([BOOTSTRAP_SEED, number]))
+    gt2 = analyse_sizes()
+    if not cases and not gt2:
         raise FileNotFoundError("no runs to analyse in validation/dem/runs/")
-    first = next(iter(cases.values()))
+    first = next(iter(gt2["sizes"].values())) if gt2 else next(iter(cases.values()))
     record = {
         "command": " ".join(["python validation/dem/gt2_segregation.py", shlex.join(sys.argv[1:])]).strip(),
-        "size_ratio": RATIO,
+        "sizes": list(gt2.get("sizes", {})),
         "sample_interval": float(load_run(RUNS / f"{first['runs'][0]}.npz").provenance["sample_interval"]),
+        "main_lag": MAIN_LAG,
+        "gt2": gt2,
         "cases": cases,
     }
     record["wall_time"] = time.perf_counter() - start
