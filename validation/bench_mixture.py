@@ -63,8 +63,12 @@ def peak_rss_mb() -> float:
     raise RuntimeError("no VmHWM in /proc/self/status")
 
 
-def steady_case(n_classes: int) -> dict:
-    """One steady state with ``n_classes`` log-normal classes on the default field, in this process."""
+def steady_case(n_classes: int, scheme: str = "corrected") -> dict:
+    """One steady state with ``n_classes`` log-normal classes on the default field, in this process.
+
+    ``corrected``: the default call (corrected scheme and its error estimate);
+    ``exponential_fitting``: the first-order scheme without an estimate (issue 14's path).
+    """
     import popbal
     from popbal.mixture import size_classes, steady_mixture
 
@@ -72,9 +76,13 @@ def steady_case(n_classes: int) -> dict:
     baseline = peak_rss_mb()
     load = os.getloadavg()[0]
     start, cpu = time.perf_counter(), time.process_time()
-    state = steady_mixture(field, size_classes(lognormal=(1.0, 0.3), n=n_classes))
+    classes = size_classes(lognormal=(1.0, 0.3), n=n_classes)
+    state = steady_mixture(field, classes, scheme=scheme, estimate_error=scheme == "corrected")
     wall, cpu = time.perf_counter() - start, time.process_time() - cpu
     return {
+        "scheme": scheme,
+        "picard": state.info.get("picard_steps", 0),
+        "estimated_l1": max((e.l1 for e in state.error_estimate), default=float("nan")),
         "cpu": cpu,
         "classes": n_classes,
         "load": load,
@@ -93,14 +101,14 @@ def steady_case(n_classes: int) -> dict:
     }
 
 
-def run_case(n_classes: int, single_thread: bool = True) -> dict:
+def run_case(n_classes: int, single_thread: bool = True, scheme: str = "corrected") -> dict:
     """:func:`steady_case` in a fresh interpreter (OpenBLAS limited to one thread unless ``single_thread`` is False)."""
     env = dict(os.environ)
     env.pop("OPENBLAS_NUM_THREADS", None)
     if single_thread:
         env["OPENBLAS_NUM_THREADS"] = "1"
     output = subprocess.run(
-        [sys.executable, __file__, "--case", str(n_classes)], env=env, check=True, capture_output=True, text=True
+        [sys.executable, __file__, "--case", str(n_classes), scheme], env=env, check=True, capture_output=True, text=True
     ).stdout
     return json.loads(output.strip().splitlines()[-1])
 
@@ -158,8 +166,9 @@ def convergence_report() -> str:
             )
             inventories = exact_column_inventories(field.grid.z_edges, *arguments, **closures)
             state = steady_mixture(
-                field, sizes, inventories / COLUMN_DEPTH, c=COLUMN_C, tau=COLUMN_TAU, diffusion=diffusion, **closures
-            )
+                field, sizes, inventories / COLUMN_DEPTH, c=COLUMN_C, tau=COLUMN_TAU, diffusion=diffusion,
+                estimate_error=False, **closures,
+            )  # fmt: skip
             exact = exact_column_fractions(field.z, *arguments, **closures)
             errors.append(float(np.mean(np.abs(state.phi[0] - exact))))
             sums.append(state.sum_error)
@@ -180,7 +189,7 @@ def convergence_report() -> str:
         "|---|---|",
     ]
     for ratio in INTRUDER_RATIOS:
-        state = steady_mixture(field, [1.0, ratio], [1.0 - 1e-6, 1e-6])
+        state = steady_mixture(field, [1.0, ratio], [1.0 - 1e-6, 1e-6], scheme="exponential_fitting", estimate_error=False)
         density = state.select(1) / field.grid.integrate(state.select(1))
         intruder = steady_intruder(field, ratio, resolution="field", scheme="exponential_fitting")
         distance = l1_distance(field.grid, density, intruder.density)
@@ -192,16 +201,18 @@ def convergence_report() -> str:
 def scaling_report() -> str:
     """Markdown table of the steady-state cost per number of classes, each case in a fresh process."""
     start_load = os.getloadavg()
-    rows = []
+    rows, corrected = [], []
     for n in CLASS_COUNTS:
-        r = run_case(n)
-        rows.append(r)
-        print(
-            f"{n:>3} classes: {r['wall']:.1f} s (load {r['load']:.2f}), {r['newton']} Newton steps, {r['krylov']} GMRES "
-            f"iterations, residual {r['residual']:.1e}, inventory {r['inventory']:.1e}, peak RSS {r['peak']:.0f} MB",
-            flush=True,
-        )
-    threaded = run_case(16, single_thread=False)
+        for scheme, store in (("exponential_fitting", rows), ("corrected", corrected)):
+            r = run_case(n, scheme=scheme)
+            store.append(r)
+            print(
+                f"{n:>3} classes, {scheme}: {r['wall']:.1f} s (load {r['load']:.2f}), {r['newton']} Newton steps, "
+                f"{r['picard']} Picard steps, {r['krylov']} GMRES iterations, residual {r['residual']:.1e}, "
+                f"inventory {r['inventory']:.1e}, peak RSS {r['peak']:.0f} MB, estimated L1 {r['estimated_l1']:.1e}",
+                flush=True,
+            )
+    threaded = run_case(16, single_thread=False, scheme="exponential_fitting")
     print(f" 16 classes, default OpenBLAS threads: {threaded['wall']:.1f} s (load {threaded['load']:.2f})")
     walls = np.array([r["wall"] for r in rows])
     counts = np.array(CLASS_COUNTS, dtype=float)
@@ -219,6 +230,9 @@ def scaling_report() -> str:
         "Default field 248 × 50 (12 400 cells), log-normal classes (median 1, σ = 0.3 of ln s, truncated at ±3σ),",
         "default c, τ, closures (fick, harmonic scaling, `DEFAULT_SEGREGATION`), well-mixed start, pseudo-transient",
         "Newton with GMRES and the class-block LU preconditioner (classes within 0.45 in ln s share a factorisation).",
+        "The first table is exponential fitting alone without an error estimate (`scheme='exponential_fitting',",
+        "estimate_error=False`: issue 14's targets); the second the default call (corrected scheme, its Picard",
+        "iteration, and the error estimate's second solve on 124 × 25).",
         "Peak RSS is that of a fresh process; the baseline is the interpreter, the imports and the field.",
         "",
         "| classes | unknowns | load | wall (s) | CPU (s) | target (s) | Newton steps | GMRES iterations "
@@ -232,6 +246,20 @@ def scaling_report() -> str:
             f"| {'' if target is None else f'{target:.0f}'} | {r['newton']} | {r['krylov']} | {r['factorisations']} "
             f"| {r['residual']:.1e} | {r['inventory']:.1e} | {r['sum']:.1e} | {r['peak']:.0f} "
             f"| {r['peak'] - r['baseline']:.0f} |"
+        )
+    lines += [
+        "",
+        "The default call (corrected scheme with its error estimate):",
+        "",
+        "| classes | load | wall (s) | CPU (s) | Newton steps | Picard steps | GMRES iterations | residual "
+        "| max inventory error | max Σφ error | min φ | largest estimated class L1 error | peak RSS (MB) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in corrected:
+        lines.append(
+            f"| {r['classes']} | {r['load']:.2f} | {r['wall']:.1f} | {r['cpu']:.1f} | {r['newton']} | {r['picard']} "
+            f"| {r['krylov']} | {r['residual']:.1e} | {r['inventory']:.1e} | {r['sum']:.1e} | {r['min']:.1e} "
+            f"| {r['estimated_l1']:.1e} | {r['peak']:.0f} |"
         )
     lines += [
         "",
@@ -273,7 +301,7 @@ def scaling_report() -> str:
 
 def main() -> None:
     if sys.argv[1:2] == ["--case"]:
-        print(json.dumps(steady_case(int(sys.argv[2]))))
+        print(json.dumps(steady_case(int(sys.argv[2]), sys.argv[3])))
         return
     from popbal.io.atomic import write_text_atomic
 

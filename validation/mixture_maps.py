@@ -4,7 +4,8 @@ Run: ``python validation/mixture_maps.py`` (about half a minute on 2 cores); wri
 ``validation/results/mixture_bidisperse_{mean_size,d10_d50_d90,classes}.png`` (a 50:50
 mixture of sizes 1 and 2) and ``mixture_lognormal_{mean_size,d10_d50_d90,classes}.png``
 (a log-normal distribution, median 1, σ = 0.3 of ln s, cut into 8 classes), with the
-default model, and prints the solver diagnostics of both.
+default model and scheme (corrected, with its error estimate), and prints the solver
+diagnostics of both.
 """
 
 from __future__ import annotations
@@ -38,8 +39,11 @@ def main() -> None:
             f"{name}: {len(classes)} classes, {state.iterations} Newton steps, residual {state.residual:.1e}, "
             f"{state.info['wall_time']:.1f} s; max inventory error {state.inventory_error.max():.1e}, "
             f"max |Σφ − 1| {state.sum_error:.1e}, min φ {state.min_fraction:.1e}; mean size {np.nanmin(mean):.3f} … "
-            f"{np.nanmax(mean):.3f}, largest (x-averaged) at z = {field.z[np.argmax(depth_profile)]:.3f} m"
+            f"{np.nanmax(mean):.3f}, largest (x-averaged) at z = {field.z[np.argmax(depth_profile)]:.3f} m; "
+            f"{state.info['scheme']} scheme, {state.info.get('picard_steps', 0)} Picard steps, largest estimated class L1 error "
+            f"{max(e.l1 for e in state.error_estimate):.1e}"
         )
+        title = f"{title} ({state.info['scheme']}, est. L1 error ≤ {max(e.l1 for e in state.error_estimate):.2g})"
         for path in (
             plot_mean_sizes(RESULTS / f"mixture_{name}_mean_size.png", state, title),
             plot_size_quantiles(RESULTS / f"mixture_{name}_d10_d50_d90.png", state, title),
