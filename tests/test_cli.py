@@ -45,6 +45,9 @@ def test_evolve_runs_from_uniform_start(tmp_path) -> None:
     summary = json.loads((out / "summary.json").read_text())
     assert summary["sizes"][0]["mass_error"] < 1e-12
     assert summary["configuration"]["t_end"] == 1.0
+    entry = summary["sizes"][0]
+    assert 0 < entry["error_estimate"]["l1"] < 2 and entry["error_estimate"]["order"] == 2.0
+    assert read_vtu_metadata(out / entry["vtk"])["error_estimate"] == entry["error_estimate"]
 
 
 @pytest.mark.parametrize(

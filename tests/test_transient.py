@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pde
 import pytest
+from analytic import LOWER, column_field
 
 from popbal import IntruderPDE, evolve_intruder, perpetual_avalanche, steady_intruder
 from popbal.statistics import l1_distance
@@ -105,3 +106,19 @@ def test_refined_transient_is_remapped_onto_the_field(small_field) -> None:
         evolve_intruder(small_field, 2.1, t_end=1.0, refinement=0)
     with pytest.raises(ValueError, match="unknown scheme 'upwind'"):
         evolve_intruder(small_field, 2.1, t_end=1.0, scheme="upwind")
+
+
+@pytest.mark.parametrize("scheme", ["corrected", "exponential_fitting"])
+def test_transient_error_estimate_bounds_the_column_error_within_a_factor_of_three(scheme: str) -> None:
+    """Run to the steady state of a column (t ≫ the diffusion time 200 s), whose exact density is known."""
+    c, tau, decay, depth = 22.0, 0.02, 0.04, 0.1
+    field = column_field(lambda z: 5e-3 * np.exp(-z / decay), 20, depth)
+    run = evolve_intruder(field, 2.0, 3000.0, dt=5.0, c=c, tau=tau, segregation=LOWER, scheme=scheme)
+    rate = (1.0 - 0.5) / (c * 0.5 * tau) / decay  # P ∝ exp(rate z), normalised over the 0.01 m wide column
+    z = field.grid.z_edges
+    exact = np.diff(np.exp(rate * z)) / np.diff(z) / np.expm1(rate * depth) / 0.01  # cell averages
+    true = float(np.sum(np.abs(run.density[0] - exact) * field.grid.cell_area[0]))
+    estimate = run.error_estimate
+    print(f"\n{scheme}: estimated L1 {estimate.l1:.2e}, true {true:.2e}, ratio {estimate.l1 / true:.2f}")
+    assert len(run.estimates) == len(run.times) - 1
+    assert true / 3 <= estimate.l1 <= 3 * true

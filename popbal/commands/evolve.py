@@ -62,17 +62,22 @@ def run(args: argparse.Namespace) -> int:
             [run.density for run in runs],
             [transport.cell_drift(run.size_ratio, run.params) for run in runs],
             [
-                {"mass_error": run.mass_error, "solve_time_s": run.info["wall_time"], "n_steps": run.info["n_steps"]}
+                {
+                    "mass_error": run.mass_error, "solve_time_s": run.info["wall_time"], "n_steps": run.info["n_steps"],
+                    "error_estimate": run.error_estimate.as_dict(),
+                }  # fmt: skip
                 for run in runs
             ],
             folder_metadata(folder, {**configuration, **model_configuration(args)}, field),
             title=f"after {args.t_end:g} s",
             stem="evolve",
         )
-    for entry in summary["sizes"]:
+    for entry, run in zip(summary["sizes"], runs, strict=True):
+        e = run.error_estimate
         print(
             f"s/s̄ = {entry['size_ratio']:<4g} peak at (x, z) = ({entry['peak_x']:.3f}, {entry['peak_z']:.3f}) m, "
-            f"{entry['mass_within_3cm']:.3f} within 3 cm, mass error {entry['mass_error']:.1e}"
+            f"{entry['mass_within_3cm']:.3f} within 3 cm, mass error {entry['mass_error']:.1e}; estimated spatial "
+            f"error L1 {e.l1:.1e}, widths x {100 * e.relative_std_x:.1f} %, z {100 * e.relative_std_z:.1f} %"
         )
     print(f"wrote {args.out}/summary.json, {summary['figure']} and {len(summary['sizes'])} VTU files")
     return 0

@@ -39,6 +39,12 @@ def subdivide_edges(edges: np.ndarray, factors: np.ndarray) -> tuple[np.ndarray,
     return new_edges, parent
 
 
+def every_other_edge(edges: np.ndarray) -> np.ndarray:
+    """Edges of the grid twice as coarse: every other edge, always keeping the last one."""
+    coarse = edges[::2]
+    return coarse if coarse[-1] == edges[-1] else np.append(coarse, edges[-1])
+
+
 def _parents(edges: np.ndarray, centres: np.ndarray) -> np.ndarray:
     """Index of the data cell that contains each centre."""
     return np.clip(np.searchsorted(edges, centres) - 1, 0, edges.size - 2)

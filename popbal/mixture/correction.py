@@ -118,6 +118,8 @@ class PicardReport:
         Fraction of face-class pairs where the cap was more than half used, last step.
     newton_iterations : int
         Newton steps over all Picard steps.
+    krylov_iterations : int
+        GMRES iterations over all Picard steps.
     history : list of float
         The change of every step.
     """
@@ -128,6 +130,7 @@ class PicardReport:
     error: float = np.inf
     capped_fraction: float = 0.0
     newton_iterations: int = 0
+    krylov_iterations: int = 0
     history: list[float] = field(default_factory=list)
 
 
@@ -172,6 +175,7 @@ def corrected_newton(
             callback=callback,
         )
         report.newton_iterations += newton_report.iterations
+        report.krylov_iterations += newton_report.krylov_iterations
         return solved
 
     frozen, inner = iterate.state, tol

@@ -186,6 +186,7 @@ def steady_mixture(
             picard_steps=picard.steps, picard_change=picard.change, picard_contraction=picard.contraction,
             picard_error=picard.error, capped_fraction=picard.capped_fraction,
             picard_history=picard.history, picard_newton_iterations=picard.newton_iterations,
+            picard_krylov_iterations=picard.krylov_iterations,
         )  # fmt: skip
     state = MixtureState(
         field=field,
@@ -199,7 +200,7 @@ def steady_mixture(
             **info,
             "rejected_steps": report.rejected,
             "inventory_multipliers": iterate.multipliers.tolist(),
-            "krylov_iterations": report.krylov_iterations,
+            "krylov_iterations": report.krylov_iterations + info.get("picard_krylov_iterations", 0),
             "factorisations": newton.factorisations,
             "wall_time": time.perf_counter() - start,
             "resumed_from_step": resumed_from,

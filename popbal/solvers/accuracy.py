@@ -7,7 +7,12 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from popbal.fields.grid import RectilinearGrid
+from popbal.fields.kinematic import KinematicField
+from popbal.fields.reconstruction import every_other_edge, reconstructed_field, subdivide_edges
 from popbal.fields.remap import remap_density
+
+#: A grid is coarsened for a second-resolution estimate only along axes that keep at least this many cells.
+MIN_COARSE_CELLS = 4
 
 
 @dataclass(frozen=True)
@@ -144,3 +149,22 @@ def richardson_estimate(
         order=float(order),
         ratio=float(ratio),
     )
+
+
+def second_resolution_field(field: KinematicField) -> tuple[KinematicField, str]:
+    """The kinematics for the second solve, and which solution the estimate is for.
+
+    Without a mask, the grid twice as coarse (every other edge) along each axis
+    that keeps at least :data:`MIN_COARSE_CELLS` cells (``"fine"``: the given
+    field's solution is the finer of the pair; a column of one cell keeps its
+    width). With a mask, or too few cells, the grid twice as fine (``"coarse"``): a
+    masked bed cannot be coarsened across its mask edges.
+    """
+    grid = field.grid
+    coarse = [every_other_edge(e) if e.size - 1 >= 2 * MIN_COARSE_CELLS else e for e in (grid.x_edges, grid.z_edges)]
+    if grid.mask.all() and any(c.size < e.size for c, e in zip(coarse, (grid.x_edges, grid.z_edges), strict=True)):
+        return reconstructed_field(field, *coarse), "fine"
+    nx, nz = field.shape
+    x = subdivide_edges(grid.x_edges, np.full(nx, 2))[0]
+    z = subdivide_edges(grid.z_edges, np.full(nz, 2))[0]
+    return reconstructed_field(field, x, z), "coarse"

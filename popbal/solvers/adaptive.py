@@ -32,7 +32,7 @@ from scipy.interpolate import RegularGridInterpolator
 from popbal.closures import SegregationParameters
 from popbal.fields.grid import RectilinearGrid
 from popbal.fields.kinematic import KinematicField
-from popbal.fields.reconstruction import reconstructed_field, subdivide_edges
+from popbal.fields.reconstruction import every_other_edge, reconstructed_field, subdivide_edges
 from popbal.fields.remap import remap_density
 from popbal.operator.schemes import CentralDifferencing
 from popbal.operator.transport import IntruderTransport
@@ -231,12 +231,6 @@ def _require_memory(n_cells: int, accuracy: float) -> None:
             f"{need / 1e9:.1f} GB, more than the budget of {have / 1e9:.1f} GB (half the available memory); "
             "ask for a lower accuracy (accuracy=...) or solve on the field's grid (resolution='field')"
         )
-
-
-def every_other_edge(edges: np.ndarray) -> np.ndarray:
-    """Edges of the grid twice as coarse: every other edge, always keeping the last one."""
-    coarse = edges[::2]
-    return coarse if coarse[-1] == edges[-1] else np.append(coarse, edges[-1])
 
 
 def _refined_edges(grid: RectilinearGrid, rx: np.ndarray, rz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

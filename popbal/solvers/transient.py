@@ -21,12 +21,14 @@ from popbal.closures import (
     SegregationParameters,
     StressScaling,
 )
+from popbal.fields.grid import RectilinearGrid
 from popbal.fields.kinematic import KinematicField
 from popbal.fields.reconstruction import reconstructed_field, subdivide_edges
 from popbal.fields.remap import remap_density
 from popbal.memory import require_grid_memory
 from popbal.operator import CentralDifferencing
 from popbal.operator.transport import IntruderTransport
+from popbal.solvers.accuracy import ErrorEstimate, richardson_estimate, second_resolution_field
 from popbal.solvers.arguments import require_field, segregation_parameters
 from popbal.solvers.corrected import CappedCorrection
 from popbal.solvers.initial import initial_density
@@ -55,6 +57,8 @@ class IntruderEvolution(OnField):
         Largest |∫ P dA − 1| over the snapshots.
     info : dict
         Step size, number of steps, wall time.
+    estimates : list of ErrorEstimate
+        Estimated spatial error of each snapshot after the first (empty if not estimated).
     """
 
     field: KinematicField
@@ -64,6 +68,12 @@ class IntruderEvolution(OnField):
     densities: np.ndarray
     mass_error: float
     info: dict[str, Any] = dataclass_field(default_factory=dict)
+    estimates: list[ErrorEstimate] = dataclass_field(default_factory=list)
+
+    @property
+    def error_estimate(self) -> ErrorEstimate | None:
+        """Estimated spatial error (L1, centroid, widths) of the density at ``t_end``; None if not estimated."""
+        return self.estimates[-1] if self.estimates else None
 
     @property
     def density(self) -> np.ndarray:
@@ -99,6 +109,7 @@ def evolve_intruder(
     segregation: SegregationClosure | None = None,
     scheme: str = "corrected",
     refinement: int = 1,
+    estimate_error: bool = True,
     n_snapshots: int = 11,
     progress: bool = False,
 ) -> IntruderEvolution:
@@ -137,6 +148,12 @@ def evolve_intruder(
         Face scheme (see above); ``corrected`` by default.
     refinement : int
         Cells of the solution grid per field cell along each axis (≥ 1).
+    estimate_error : bool
+        Estimate the spatial error of every snapshot (after t = 0) from a second run
+        on the solution grid twice as coarse (on masked beds, twice as fine):
+        :func:`popbal.solvers.accuracy.richardson_estimate`, order 2 for the corrected
+        scheme, 1 for exponential fitting. The time-stepping error (first order in
+        Δt) is not included.
     n_snapshots : int
         Number of stored, equally spaced snapshots (≥ 2, including t = 0 and ``t_end``).
     progress : bool
@@ -161,18 +178,75 @@ def evolve_intruder(
         z_edges = subdivide_edges(field.grid.z_edges, np.full(field.shape[1], int(refinement)))[0]
         require_grid_memory((x_edges.size - 1, z_edges.size - 1), "evolve")
         solution_field = reconstructed_field(field, x_edges, z_edges)
-        start_density = remap_density(start_density, field.grid.x_edges, field.grid.z_edges, x_edges, z_edges)
+    n_steps = max(1, int(np.ceil(t_end / dt - 1e-9)))
+    step = t_end / n_steps
+    snapshot_steps = np.unique(np.linspace(0, n_steps, int(n_snapshots)).round().astype(int))
+    stepping = dict(size_ratio=size_ratio, params=params, scheme=scheme, n_steps=n_steps, step=step, snapshot_steps=snapshot_steps)
+    native, mass_error, run = _evolve_on(solution_field, start_density, field.grid, progress=progress, **stepping)
+    grid = solution_field.grid
+    if refinement > 1:
+        densities = np.array(
+            [remap_density(d, grid.x_edges, grid.z_edges, field.grid.x_edges, field.grid.z_edges) for d in native]
+        )
+    else:
+        densities = native
+    estimates: list[ErrorEstimate] = []
+    if estimate_error:
+        other_field, which = second_resolution_field(solution_field)
+        other, _, _ = _evolve_on(other_field, start_density, field.grid, progress=False, **stepping)
+        order = 2.0 if scheme == "corrected" else 1.0
+        pairs = [(grid, native[i], other_field.grid, other[i]) for i in range(1, len(native))]
+        estimates = [
+            richardson_estimate(*(pair if which == "fine" else (pair[2], pair[3], pair[0], pair[1])), order=order, of=which)
+            for pair in pairs
+        ]
+    return IntruderEvolution(
+        field=field,
+        size_ratio=float(size_ratio),
+        params=params,
+        times=snapshot_steps * step,
+        densities=densities,
+        mass_error=mass_error,
+        info={
+            "method": "backward Euler",
+            "scheme": scheme,
+            "dt": step,
+            "n_steps": n_steps,
+            "solution_shape": list(grid.shape),
+            **run,
+        },
+        estimates=estimates,
+    )
+
+
+def _evolve_on(
+    solution_field: KinematicField,
+    start_density: np.ndarray,
+    start_grid: RectilinearGrid,
+    *,
+    size_ratio: float,
+    params: SegregationParameters,
+    scheme: str,
+    n_steps: int,
+    step: float,
+    snapshot_steps: np.ndarray,
+    progress: bool,
+) -> tuple[np.ndarray, float, dict[str, Any]]:
+    """Backward-Euler steps on the grid of ``solution_field`` from ``start_density`` (1/m², on ``start_grid``).
+
+    Returns the snapshots on the solution grid (nt, nx, nz; 1/m²), the largest
+    |∫P dA − 1| and the run's factorisations and wall time.
+    """
+    grid = solution_field.grid
+    start_density = remap_density(start_density, start_grid.x_edges, start_grid.z_edges, grid.x_edges, grid.z_edges)
     transport = IntruderTransport(solution_field)
     low = transport.rates(size_ratio, params)
     correction = None
     if scheme == "corrected":
         correction = CappedCorrection(low, transport.rates(size_ratio, params, CentralDifferencing()), transport.active)
-    area = solution_field.grid.cell_area.ravel()[transport.active]
+    area = grid.cell_area.ravel()[transport.active]
     mass = start_density.ravel()[transport.active] * area
     mass /= mass.sum()
-
-    n_steps = max(1, int(np.ceil(t_end / dt - 1e-9)))
-    step = t_end / n_steps
     start = time.perf_counter()
     identity = sp.identity(transport.active.size, format="csc")
 
@@ -181,7 +255,6 @@ def evolve_intruder(
         return OrderedLU().factorize(identity - step * generator)
 
     reference, lu, factorizations, refreshed = mass.copy(), factorize(mass), 1, 0
-    snapshot_steps = np.unique(np.linspace(0, n_steps, int(n_snapshots)).round().astype(int))
     snapshots = [mass.copy()]
     for n in tqdm(range(1, n_steps + 1), disable=not progress, desc=f"evolve s/s̄={size_ratio:g}", unit="step"):
         if correction is not None:
@@ -193,32 +266,8 @@ def evolve_intruder(
         if n in snapshot_steps:
             snapshots.append(mass.copy())
     elapsed = time.perf_counter() - start
-
-    grid = solution_field.grid
     native = np.zeros((len(snapshots), grid.mask.size))
     native[:, transport.active] = np.array(snapshots) / area
-    native = native.reshape((len(snapshots),) + grid.shape)
-    if refinement > 1:
-        densities = np.array(
-            [remap_density(d, grid.x_edges, grid.z_edges, field.grid.x_edges, field.grid.z_edges) for d in native]
-        )
-    else:
-        densities = native
     totals = np.array([s.sum() for s in snapshots])
-    return IntruderEvolution(
-        field=field,
-        size_ratio=float(size_ratio),
-        params=params,
-        times=snapshot_steps * step,
-        densities=densities,
-        mass_error=float(np.max(np.abs(totals - 1.0))),
-        info={
-            "method": "backward Euler",
-            "scheme": scheme,
-            "dt": step,
-            "n_steps": n_steps,
-            "factorizations": factorizations,
-            "solution_shape": list(grid.shape),
-            "wall_time": elapsed,
-        },
-    )
+    run = {"factorizations": factorizations, "wall_time": elapsed}
+    return native.reshape((len(snapshots),) + grid.shape), float(np.max(np.abs(totals - 1.0))), run
