@@ -149,3 +149,31 @@ def test_an_interrupted_transient_run_resumes_from_its_last_snapshot(
     np.testing.assert_allclose(resumed.snapshots, reference.snapshots, rtol=0, atol=1e-12)
     with pytest.raises(ValueError, match="differs in: n_steps"):
         evolve_mixture(tiny_field, [1.0, 2.0], [0.5, 0.5], 5.0, checkpoint=checkpoint, resume=True, **arguments)
+
+
+@pytest.mark.parametrize("scheme", ["corrected", "exponential_fitting"])
+def test_transient_mixture_error_estimate_bounds_the_column_error(scheme: str) -> None:
+    """A column run to its exact zero-flux state (t ≫ the diffusion time): the estimate within a factor of 3."""
+    from analytic import column_field
+
+    from popbal.mixture.column import exact_column_inventories
+
+    c, tau, depth = 22.0, 0.02, 0.1
+    pressure = lambda z: 5e-3 * np.exp(-z / 0.04)  # noqa: E731
+    sizes, reference = np.array([1.0, 2.0]), np.array([0.5, 0.5])
+    segregation = KineticStressSegregation("higher")
+    field = column_field(pressure, 20, depth)
+    z = field.grid.z_edges
+    model = dict(c=c, tau=tau, segregation=segregation)
+    exact_model = (pressure, sizes, reference, depth / 2, c, tau, "class")
+    inventories = exact_column_inventories(z, *exact_model, segregation=segregation)
+    run = evolve_mixture(field, sizes, inventories / depth, 3000.0, dt=10.0, scheme=scheme, n_snapshots=2, **model)
+    cells = np.array([exact_column_inventories(z[j : j + 2], *exact_model, segregation=segregation) for j in range(20)])
+    cells /= np.diff(z)[:, None]
+    dz = np.diff(z)
+    for k, estimate in enumerate(run.error_estimate):
+        density = run.phi[0, :, k] / np.sum(run.phi[0, :, k] * dz)
+        exact = cells[:, k] / np.sum(cells[:, k] * dz)
+        true = float(np.sum(np.abs(density - exact) * dz))
+        print(f"\n{scheme}, class {k}: estimated L1 {estimate.l1:.2e}, true {true:.2e}, ratio {estimate.l1 / true:.2f}")
+        assert true / 3 <= estimate.l1 <= 3 * true

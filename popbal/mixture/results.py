@@ -68,6 +68,9 @@ class MixtureComposition:
         Volume fractions, zero in inactive cells.
     initial_inventories : ndarray, shape (N,)
         ``∫ φ_k dA`` of the initial composition, m².
+    estimates : list of ErrorEstimate
+        Estimated spatial error of each class map ``φ_k / ∫φ_k`` against the PDE's
+        solution (empty if not estimated); :attr:`error_estimate` returns them.
     """
 
     field: KinematicField
@@ -75,6 +78,12 @@ class MixtureComposition:
     params: MixtureParameters
     phi: np.ndarray
     initial_inventories: np.ndarray
+    estimates: list[ErrorEstimate] = dataclass_field(default_factory=list)
+
+    @property
+    def error_estimate(self) -> list[ErrorEstimate]:
+        """Estimated errors (L1, centroid, widths) of the class maps, one per class."""
+        return list(self.estimates)
 
     @property
     def sizes(self) -> np.ndarray:
@@ -152,6 +161,16 @@ class MixtureComposition:
             "max_inventory_error": float(self.inventory_error.max()),
             "sum_error": self.sum_error,
             "min_fraction": self.min_fraction,
+            **self._estimate_summary(),
+        }
+
+    def _estimate_summary(self) -> dict[str, Any]:
+        if not self.estimates:
+            return {}
+        return {
+            "error_estimate": [e.as_dict() for e in self.estimates],
+            "max_estimated_l1": max(e.l1 for e in self.estimates),
+            "max_estimated_relative_width": max(e.relative_width for e in self.estimates),
         }
 
 
@@ -167,29 +186,11 @@ class MixtureState(MixtureComposition):
         Accepted Newton steps.
     info : dict
         Solver diagnostics: scheme, Picard steps, rejected steps, GMRES iterations, wall time, history.
-    estimates : list of ErrorEstimate
-        Estimated error of each class map ``φ_k / ∫φ_k`` against the PDE's solution
-        (empty if not estimated); :attr:`error_estimate` returns them.
     """
 
     residual: float = np.nan
     iterations: int = 0
     info: dict[str, Any] = dataclass_field(default_factory=dict)
-    estimates: list[ErrorEstimate] = dataclass_field(default_factory=list)
-
-    @property
-    def error_estimate(self) -> list[ErrorEstimate]:
-        """Estimated errors (L1, centroid, widths) of the class maps, one per class."""
-        return list(self.estimates)
-
-    def diagnostics(self) -> dict[str, Any]:
-        """Conservation and bound checks and, if estimated, the largest estimated class error, JSON-ready."""
-        out = super().diagnostics()
-        if self.estimates:
-            out["error_estimate"] = [e.as_dict() for e in self.estimates]
-            out["max_estimated_l1"] = max(e.l1 for e in self.estimates)
-            out["max_estimated_relative_width"] = max(e.relative_width for e in self.estimates)
-        return out
 
 
 @dataclass(eq=False)
@@ -204,6 +205,8 @@ class MixtureEvolution(MixtureComposition):
         φ at each snapshot.
     info : dict
         Step size, number of steps, Newton iterations, wall time.
+
+    Its :attr:`estimates` are those of the state at ``t_end``.
     """
 
     times: np.ndarray = dataclass_field(default_factory=lambda: np.zeros(0))

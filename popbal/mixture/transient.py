@@ -21,6 +21,8 @@ from popbal.closures import (
     StressScaling,
 )
 from popbal.fields.kinematic import KinematicField
+from popbal.fields.remap import remap_density
+from popbal.mixture.accuracy import mixture_error_estimates
 from popbal.mixture.arguments import mixture_parameters, mixture_problem
 from popbal.mixture.checkpoint import problem_description, read_checkpoint, write_checkpoint
 from popbal.mixture.correction import class_change, exchange_correction
@@ -33,7 +35,7 @@ from popbal.mixture.newton import (
     forcing_term,
     step_fraction,
 )
-from popbal.mixture.results import MixtureEvolution
+from popbal.mixture.results import MixtureComposition, MixtureEvolution
 from popbal.mixture.size_classes import SizeClasses
 from popbal.solvers.arguments import require_field
 from popbal.solvers.steady import Scheme
@@ -109,6 +111,7 @@ def evolve_mixture(
     scaling: StressScaling = HarmonicScaling(),
     segregation: SegregationClosure = DEFAULT_SEGREGATION,
     scheme: Scheme = "corrected",
+    estimate_error: bool = True,
     n_snapshots: int = 11,
     progress: bool = False,
     checkpoint: str | os.PathLike | None = None,
@@ -147,6 +150,10 @@ def evolve_mixture(
         Step, s; shortened so that a whole number of steps reaches ``t_end``.
     c, tau, diffusion, closure, scaling, segregation, scheme
         As in :func:`popbal.steady_mixture`.
+    estimate_error : bool
+        Estimate the spatial error of each class map at ``t_end`` from a second run on
+        the grid twice as coarse (on masked beds, twice as fine; :mod:`popbal.mixture.accuracy`).
+        The Δt error is not included.
     n_snapshots : int
         Stored, equally spaced snapshots (≥ 2, including t = 0 and ``t_end``).
     progress : bool
@@ -209,7 +216,7 @@ def evolve_mixture(
                         correction_reference=reference, correction_refreshed=np.array(refreshed),
                     )  # fmt: skip
                 write_checkpoint(checkpoint, problem, {**arrays, "step": np.array(n)})
-    return MixtureEvolution(
+    result = MixtureEvolution(
         field=field,
         classes=classes,
         params=params,
@@ -231,3 +238,20 @@ def evolve_mixture(
             "wall_time": time.perf_counter() - start,
         },
     )
+    if estimate_error:
+        initial = result.snapshots[0]
+
+        def second(other: KinematicField) -> MixtureComposition:
+            grid, new = field.grid, other.grid
+            start = np.stack(
+                [remap_density(initial[..., k], grid.x_edges, grid.z_edges, new.x_edges, new.z_edges) for k in range(len(classes))],
+                axis=-1,
+            )
+            run = evolve_mixture(
+                other, classes.sizes, start, t_end, dt=dt, c=c, tau=tau, diffusion=diffusion, closure=closure,
+                scaling=scaling, segregation=segregation, scheme=scheme, estimate_error=False, n_snapshots=2,
+            )  # fmt: skip
+            return run.at(-1)
+
+        result.estimates = mixture_error_estimates(result, second, 2.0 if scheme == "corrected" else 1.0)
+    return result
