@@ -4,7 +4,7 @@
     python validation/dem/run_cell.py gt2_s4.9b --belt gt2 --belt-friction 3 --belt-rolling-friction 4.56 --tilt 24.5 --intruders 4.9:3 --duration 100 --spin-up 20 --seed 25   # 830 s wall
     python validation/dem/run_cell.py gt2_mixa  --belt gt2 --belt-friction 3 --belt-rolling-friction 4.56 --tilt 24.5 --intruders 1.6:3,2.1:3,3.4:3 --duration 150 --spin-up 20 --seed 31   # 2582 s wall (machine loaded by another session)
     python validation/dem/run_cell.py gt2_mixb  --belt gt2 --belt-friction 3 --belt-rolling-friction 4.56 --tilt 24.5 --intruders 1.6:3,2.1:3,3.4:3 --duration 150 --spin-up 20 --seed 32   # 2345 s wall
-    python validation/dem/gt2_segregation.py        # 29 s (all sizes, the checks and the 4.9 comparison)
+    python validation/dem/gt2_segregation.py        # 27–29 s (all sizes, the checks and the 4.9 comparison; 27.5 s on 15 Dec)
 
 Reads the GT2 intruder runs: ``gt2_mixa`` and ``gt2_mixb`` (three intruders each of
 s/s̄ = 1.6, 2.1 and 3.4 in one run; each intruder's size is in the run file's
@@ -143,6 +143,8 @@ class Part:
     ratio: float
     tau: float
     track_of_unit: np.ndarray
+    #: Block sums whose counts give ∇ln P, when not those of ``sums`` (a selection of the samples: P stays the intruders' density).
+    density: Any = None
 
     @property
     def f(self) -> float:
@@ -210,7 +212,8 @@ def observed(parts: list[Part], weights: list[np.ndarray | None], setup: FieldSe
     out: dict[str, list[np.ndarray]] = {key: [] for key in ("count", "plain", "gradient", "target", "features")}
     for part, w in zip(parts, weights):
         count, mean = part.sums.means(w)
-        grad = log_density_gradient(count.reshape(part.sums.shape), setup.x_edges, setup.z_edges).reshape(-1, 2)
+        density = count if part.density is None else part.density.means(w)[0]
+        grad = log_density_gradient(density.reshape(part.sums.shape), setup.x_edges, setup.z_edges).reshape(-1, 2)
         out["count"].append(count)
         out["plain"].append(mean[:, 0:2])
         out["gradient"].append(grad)
@@ -329,14 +332,28 @@ def analyse(
     for lag in LAGS:
         samples = samples1 if lag == 1 else centred_velocities(tracks, interval, lag, UNIT)
         values = values1 if lag == 1 else cell_values(grid, setup.arrays, samples.position)
-        columns = [samples.velocity - values[:, 0:2], values[:, 2:3]]
-        columns += [size_factor(name, ratio) * values[:, 3 + 2 * k : 5 + 2 * k] for k, name in enumerate(FORMS)]
-        track_of_unit = np.zeros(samples.n_units, int)
-        track_of_unit[samples.unit] = samples.track
-        parts[lag] = Part(block_sums(samples, np.hstack(columns), setup.x_edges, setup.z_edges), ratio, tau, track_of_unit)
+        parts[lag] = sample_part(setup, samples, values, ratio, tau)
         entry["lags"][lag] = interval_fits([parts[lag]], setup, rng, intervals=lag == MAIN_LAG)
     entry.update(field_summary(setup))
     return entry, parts
+
+
+def sample_part(setup: FieldSetup, samples: Any, values: np.ndarray, ratio: float, tau: float, keep: np.ndarray | None = None) -> Part:
+    """The block sums of one size's samples (w − ū, p_k and the forms times their size factor) at the cell ``values``.
+
+    With ``keep`` (one flag per sample) only the kept samples enter the means and the
+    block weights; ∇ln P is still that of all the samples (the intruders' density).
+    """
+    columns = [samples.velocity - values[:, 0:2], values[:, 2:3]]
+    columns += [size_factor(name, ratio) * values[:, 3 + 2 * k : 5 + 2 * k] for k, name in enumerate(FORMS)]
+    table = np.hstack(columns)
+    track_of_unit = np.zeros(samples.n_units, int)
+    track_of_unit[samples.unit] = samples.track
+    sums = block_sums(samples, table, setup.x_edges, setup.z_edges)
+    if keep is None:
+        return Part(sums, ratio, tau, track_of_unit)
+    kept = block_sums(samples, np.where(np.asarray(keep, bool)[:, None], table, np.nan), setup.x_edges, setup.z_edges)
+    return Part(kept, ratio, tau, track_of_unit, density=sums)
 
 
 def field_summary(setup: FieldSetup) -> dict[str, Any]:
@@ -408,6 +425,23 @@ def sign_word(interval: list[float]) -> str:
     """'positive' / 'negative' if the 95 % interval excludes 0, else 'unresolved'."""
     low, high = interval
     return "positive" if low > 0 else "negative" if high < 0 else "unresolved (the interval contains 0)"
+
+
+def lag_table(label: str, rows: list[tuple[str, dict[str, Any]]], interval: float) -> list[str]:
+    """The lag check: β of each form on the interior blocks at each lag, a row per (name, entry) and form."""
+    lines = [
+        "",
+        "### Lag check (interior blocks, β of each form at each lag)",
+        "",
+        f"| {label} | form | " + " | ".join(f"{lag * interval:.2f} s" for lag in LAGS) + " |",
+        "|---|---|" + "---|" * len(LAGS),
+    ]
+    for name, entry in rows:
+        for form in FORMS:
+            lines.append(
+                f"| {name} | {form} | " + " | ".join(f"{entry['lags'][lag]['interior'][form]['coefficient']:+.3g}" for lag in LAGS) + " |"
+            )
+    return lines
 
 
 def sizes_markdown(gt2: dict[str, Any], interval: float) -> list[str]:
@@ -515,17 +549,8 @@ def sizes_markdown(gt2: dict[str, Any], interval: float) -> list[str]:
             for size, e in rows
         )
         + ". Gravity points along (sin θ, −cos θ) = (+0.41, −0.91) at 24.5°.",
-        "",
-        "### Lag check (interior blocks, β of each form at each lag)",
-        "",
-        "| s/s̄ | form | " + " | ".join(f"{k * interval:.2f} s" for k in LAGS) + " |",
-        "|---|---|" + "---|" * len(LAGS),
     ]
-    for size, entry in rows:
-        for name in FORMS:
-            lines.append(
-                f"| {size} | {name} | " + " | ".join(f"{entry['lags'][k]['interior'][name]['coefficient']:+.3g}" for k in LAGS) + " |"
-            )
+    lines += lag_table("s/s̄", rows, interval)
     if gt2["own_field"]:
         lines += [
             "",
@@ -663,17 +688,8 @@ def cases_markdown(record: dict[str, Any], interval: float) -> list[str]:
             for case, e in record["cases"].items()
         )
         + " (m/s² for the kinetic-stress forms, m/s for the gravity ones).",
-        "",
-        "### Lag check (interior blocks, β of each form at each lag)",
-        "",
-        "| case | form | " + " | ".join(f"{lag * interval:.2f} s" for lag in LAGS) + " |",
-        "|---|---|" + "---|" * len(LAGS),
     ]
-    for case, entry in record["cases"].items():
-        for name in FORMS:
-            lines.append(
-                f"| {case} | {name} | " + " | ".join(f"{entry['lags'][lag]['interior'][name]['coefficient']:+.3g}" for lag in LAGS) + " |"
-            )
+    lines += lag_table("case", list(record["cases"].items()), interval)
     lines += findings(record)
     return lines
 
