@@ -247,6 +247,44 @@ def inverse_interval(interval: list[float] | None) -> list[float] | None:
     return sorted([1.0 / interval[1], 1.0 / interval[0]])
 
 
+def direct_estimate(fit: dict[str, Any]) -> dict[str, Any]:
+    """c = 1/β of a kinetic-stress fit of the segregation JSON, with its intervals (the bootstrap's inverted, each run's)."""
+    per_run = fit.get("per_run", [])
+    return {
+        "beta": fit["coefficient"],
+        "beta_interval": fit.get("interval"),
+        "beta_per_run": per_run,
+        "c": 1.0 / fit["coefficient"],
+        "c_interval": inverse_interval(fit.get("interval")),
+        "c_per_run": [1.0 / b for b in per_run],
+        "r2": fit["r2"],
+    }
+
+
+def pooled_histogram_fit(
+    models: list[Model],
+    units: list[np.ndarray],
+    groups: list[np.ndarray],
+    runs: list[list[str]],
+    rng: np.random.Generator,
+    n_resamples: int,
+) -> dict[str, Any]:
+    """One c for all sizes (each model at its own τ): the whole histograms, the g-th run of every size together, and the bootstrap.
+
+    ``units`` and ``groups``: each size's unit histograms and their run index; ``runs``: each size's run names.
+    """
+    whole = refine(models, [probabilities(u.sum(axis=0)) for u in units])
+    n_sets = max(int(g.max()) + 1 for g in groups)
+    per_set = [
+        {
+            "runs": [names[s] for names in runs if s < len(names)],
+            **refine(models, [probabilities(u[g == s].sum(axis=0)) for u, g in zip(units, groups) if s < int(g.max()) + 1]),
+        }
+        for s in range(n_sets)
+    ]
+    return {**whole, **bootstrap(models, units, rng, n_resamples, whole), "per_run": per_set}
+
+
 def load_tracks(runs: Path) -> tuple[dict[float, list[tuple[str, np.ndarray]]], float]:
     """Intruder tracks of every run ``s*.npz``, grouped by size, and the sample interval (s)."""
     tracks: dict[float, list[tuple[str, np.ndarray]]] = {}
@@ -323,15 +361,7 @@ def main(argv: list[str] | None = None) -> None:
                 "runs": names,
                 "tau": tau,
                 "units": int(len(counts)),
-                "direct": {
-                    "beta": fit["coefficient"],
-                    "beta_interval": fit.get("interval"),
-                    "beta_per_run": fit.get("per_run", []),
-                    "c": 1.0 / fit["coefficient"],
-                    "c_interval": inverse_interval(fit.get("interval")),
-                    "c_per_run": [1.0 / b for b in fit.get("per_run", [])],
-                    "r2": fit["r2"],
-                },
+                "direct": direct_estimate(fit),
                 "histogram": {**whole, **spread, "per_run": per_run, "lowest_c_solved": float(c_grid[model.lowest])},
                 "histogram_towards_lower": reference_fit,
                 "field_grid_solves": {"towards_higher": model.field_grid_solves, "towards_lower": reference.field_grid_solves},
@@ -345,28 +375,11 @@ def main(argv: list[str] | None = None) -> None:
         )
 
     # pooled: one c, each size at its own τ
-    whole = refine(models, [probabilities(u.sum(axis=0)) for u in units])
-    n_sets = max(int(g.max()) + 1 for g in groups)
-    per_set = [
-        {
-            "runs": [size["runs"][s] for size in sizes if s < len(size["runs"])],
-            **refine(models, [probabilities(u[g == s].sum(axis=0)) for u, g in zip(units, groups) if s < int(g.max()) + 1]),
-        }
-        for s in range(n_sets)
-    ]
-    spread = bootstrap(models, units, np.random.default_rng(BOOTSTRAP_SEED), args.bootstrap, whole)
-    pooled_fit = direct["pooled"][MAIN_LAG][VARIANT][FORM]
     pooled = {
-        "direct": {
-            "beta": pooled_fit["coefficient"],
-            "beta_interval": pooled_fit.get("interval"),
-            "beta_per_run": pooled_fit.get("per_run", []),
-            "c": 1.0 / pooled_fit["coefficient"],
-            "c_interval": inverse_interval(pooled_fit.get("interval")),
-            "c_per_run": [1.0 / b for b in pooled_fit.get("per_run", [])],
-            "r2": pooled_fit["r2"],
-        },
-        "histogram": {**whole, **spread, "per_run": per_set},
+        "direct": direct_estimate(direct["pooled"][MAIN_LAG][VARIANT][FORM]),
+        "histogram": pooled_histogram_fit(
+            models, units, groups, [size["runs"] for size in sizes], np.random.default_rng(BOOTSTRAP_SEED), args.bootstrap
+        ),
     }
     refined = [size["histogram"] for size in sizes] + [pooled["histogram"]]
     refined += [run for item in refined for run in item["per_run"]]
@@ -387,10 +400,14 @@ def main(argv: list[str] | None = None) -> None:
         "steady_solves": int(sum(model.solves for model in models + references)),
         "wall_time": time.perf_counter() - start,
     }
-    args.output.mkdir(parents=True, exist_ok=True)
-    write_text_atomic(args.output / "dem_c_two_ways.json", json.dumps(record, indent=2, default=float) + "\n")
-    text = markdown(record)
-    write_text_atomic(args.output / "dem_c_two_ways.md", text)
+    write_record(args.output, "dem_c_two_ways", record, markdown(record))
+
+
+def write_record(output: Path, stem: str, record: dict[str, Any], text: str) -> None:
+    """Write ``record`` to ``stem``.json and ``text`` to ``stem``.md in ``output``; print the text and the wall time."""
+    output.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(output / f"{stem}.json", json.dumps(record, indent=2, default=float) + "\n")
+    write_text_atomic(output / f"{stem}.md", text)
     print(text)
     print(f"wall time {record['wall_time']:.0f} s")
 
@@ -428,6 +445,27 @@ def _interval(interval: list[float] | None) -> str:
     return "unbounded (β interval contains 0)" if interval is None else f"[{interval[0]:.3g}, {interval[1]:.3g}]"
 
 
+def comparison_rows(record: dict[str, Any]) -> list[dict[str, Any]]:
+    """The per-size rows of a c-two-ways record, then the pooled one (size and τ None)."""
+    return record["sizes"] + [dict(record["pooled"], size_ratio=None, tau=None)]
+
+
+def comparison_row(row: dict[str, Any]) -> str:
+    """The table cells (size, τ, direct c, histogram c, their ratio, the other sign's c) of one row, unterminated."""
+    d, h = row["direct"], row["histogram"]
+    reference = row.get("histogram_towards_lower")
+    ratio = h["c"] / d["c"] if not h["on_bound"] and d["c"] > 0 else float("nan")
+    return (
+        f"| {'pooled' if row['size_ratio'] is None else format(row['size_ratio'], 'g')} "
+        f"| {'' if row['tau'] is None else format(row['tau'], '.3f')} "
+        f"| {_c(d['c'])} | {_interval(d['c_interval'])} | {', '.join(f'{c:.3g}' for c in d['c_per_run'])} "
+        f"| {_c(h['c'], h['on_bound'])} | {_interval(h['interval'])} "
+        f"| {', '.join(_c(p['c'], p['on_bound']) for p in h['per_run'])} "
+        f"| {'' if math.isnan(ratio) else format(ratio, '.2f')} "
+        f"| {'' if reference is None else _c(reference['c'], reference['on_bound'])} "
+    )
+
+
 def markdown(record: dict[str, Any]) -> str:
     seg = record["segregation"]
     lines = [
@@ -455,19 +493,8 @@ def markdown(record: dict[str, Any]) -> str:
         "| s/s̄ | τ (s) | direct c (1/s) | 95 % (direct) | per run (direct) | histogram c (1/s) | 95 % (histogram) | per run (histogram) | histogram / direct | towards lower K: histogram c |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for row in record["sizes"] + [dict(record["pooled"], size_ratio=None, tau=None)]:
-        d, h = row["direct"], row["histogram"]
-        reference = row.get("histogram_towards_lower")
-        ratio = h["c"] / d["c"] if not h["on_bound"] and d["c"] > 0 else float("nan")
-        lines.append(
-            f"| {'pooled' if row['size_ratio'] is None else format(row['size_ratio'], 'g')} "
-            f"| {'' if row['tau'] is None else format(row['tau'], '.3f')} "
-            f"| {_c(d['c'])} | {_interval(d['c_interval'])} | {', '.join(f'{c:.3g}' for c in d['c_per_run'])} "
-            f"| {_c(h['c'], h['on_bound'])} | {_interval(h['interval'])} "
-            f"| {', '.join(_c(p['c'], p['on_bound']) for p in h['per_run'])} "
-            f"| {'' if math.isnan(ratio) else format(ratio, '.2f')} "
-            f"| {'' if reference is None else _c(reference['c'], reference['on_bound'])} |"
-        )
+    for row in comparison_rows(record):
+        lines.append(comparison_row(row) + "|")
     lines += [
         "",
         "A negative direct c is a β < 0 (large grains towards lower K), which the histogram fit with the DEM's sign "

@@ -51,37 +51,26 @@ from c_two_ways import (  # the histogram fit of the disk-belt cell, reused
     REFERENCE_PER_DECADE,
     Model,
     _c,
-    _interval,
     bootstrap,
-    inverse_interval,
+    comparison_row,
+    comparison_rows,
+    direct_estimate,
     kl,
+    pooled_histogram_fit,
     probabilities,
     refine,
     unit_histograms,
+    write_record,
 )
 from gt2_segregation import GT2_FIELD, GT2_RUNS, MAIN_LAG, RESULTS, SURFACE_GRAINS, merged_run, size_tracks, stored
 
 from popbal.dem.field import dem_field
 from popbal.fitting.distances import density_probabilities
-from popbal.io.atomic import write_text_atomic
 
 VARIANT = "interior"
 FORM = "kinetic_stress"
 #: Seed of the bootstrap generators (one per size, seeded with the size, and one for the pooled fit).
 BOOTSTRAP_SEED = 3
-
-
-def direct_estimate(fit: dict[str, Any]) -> dict[str, Any]:
-    """c = 1/β of a kinetic-stress fit of ``dem_gt2_segregation.json``, with its intervals."""
-    return {
-        "beta": fit["coefficient"],
-        "beta_interval": fit["interval"],
-        "beta_per_run": fit["per_run"],
-        "c": 1.0 / fit["coefficient"],
-        "c_interval": inverse_interval(fit["interval"]),
-        "c_per_run": [1.0 / b for b in fit["per_run"]],
-        "r2": fit["r2"],
-    }
 
 
 def l1(p: np.ndarray, q: np.ndarray) -> float:
@@ -191,19 +180,11 @@ def main(argv: list[str] | None = None) -> None:
             flush=True,
         )
 
-    whole = refine(models, [probabilities(u.sum(axis=0)) for u in units])
-    n_sets = max(int(g.max()) + 1 for g in groups)
-    per_set = [
-        {
-            "runs": [size["runs"][s] for size in sizes if s < len(size["runs"])],
-            **refine(models, [probabilities(u[g == s].sum(axis=0)) for u, g in zip(units, groups) if s < int(g.max()) + 1]),
-        }
-        for s in range(n_sets)
-    ]
-    spread = bootstrap(models, units, np.random.default_rng(BOOTSTRAP_SEED), args.bootstrap, whole)
     pooled = {
         "direct": direct_estimate(direct["pooled"]["lags"][lag][VARIANT][FORM]),
-        "histogram": {**whole, **spread, "per_run": per_set},
+        "histogram": pooled_histogram_fit(
+            models, units, groups, [size["runs"] for size in sizes], np.random.default_rng(BOOTSTRAP_SEED), args.bootstrap
+        ),
     }
     refined = [size["histogram"] for size in sizes] + [pooled["histogram"]]
     refined += [run for item in refined for run in item["per_run"]]
@@ -222,12 +203,7 @@ def main(argv: list[str] | None = None) -> None:
         "steady_solves": int(sum(model.solves for model in models + references)),
         "wall_time": time.perf_counter() - start,
     }
-    args.output.mkdir(parents=True, exist_ok=True)
-    write_text_atomic(args.output / "dem_gt2_c_two_ways.json", json.dumps(record, indent=2, default=float) + "\n")
-    text = markdown(record)
-    write_text_atomic(args.output / "dem_gt2_c_two_ways.md", text)
-    print(text)
-    print(f"wall time {record['wall_time']:.0f} s")
+    write_record(args.output, "dem_gt2_c_two_ways", record, markdown(record))
 
 
 def markdown(record: dict[str, Any]) -> str:
@@ -259,19 +235,10 @@ def markdown(record: dict[str, Any]) -> str:
         "| histogram / direct | towards lower K: histogram c | L1 best c | L1 uniform | L1 between runs |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for row in record["sizes"] + [dict(record["pooled"], size_ratio=None, tau=None)]:
-        d, h = row["direct"], row["histogram"]
-        reference = row.get("histogram_towards_lower")
+    for row in comparison_rows(record):
         distances = row.get("distances")
-        ratio = h["c"] / d["c"] if not h["on_bound"] and d["c"] > 0 else float("nan")
         lines.append(
-            f"| {'pooled' if row['size_ratio'] is None else format(row['size_ratio'], 'g')} "
-            f"| {'' if row['tau'] is None else format(row['tau'], '.3f')} "
-            f"| {_c(d['c'])} | {_interval(d['c_interval'])} | {', '.join(f'{c:.3g}' for c in d['c_per_run'])} "
-            f"| {_c(h['c'], h['on_bound'])} | {_interval(h['interval'])} "
-            f"| {', '.join(_c(p['c'], p['on_bound']) for p in h['per_run'])} "
-            f"| {'' if math.isnan(ratio) else format(ratio, '.2f')} "
-            f"| {'' if reference is None else _c(reference['c'], reference['on_bound'])} "
+            comparison_row(row)
             + (
                 "| | | |"
                 if distances is None
