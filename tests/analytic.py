@@ -53,3 +53,17 @@ def rotating_cell_field(
 def observed_order(spacing: np.ndarray, errors: np.ndarray) -> float:
     """Least-squares slope of log(error) against log(h): the observed convergence order."""
     return float(np.polyfit(np.log(spacing), np.log(errors), 1)[0])
+
+
+def check_column_estimates(phi: np.ndarray, exact_cell_means: np.ndarray, z_edges: np.ndarray, estimates: list, label: str) -> None:
+    """Each class's estimated L1 error of a column state (nz, N) within a factor of 3 of its true error.
+
+    ``exact_cell_means`` (nz, N) are the cell averages of the exact state; both are normalised per class.
+    """
+    dz = np.diff(z_edges)
+    for k, estimate in enumerate(estimates):
+        density = phi[:, k] / np.sum(phi[:, k] * dz)
+        exact = exact_cell_means[:, k] / np.sum(exact_cell_means[:, k] * dz)
+        true = float(np.sum(np.abs(density - exact) * dz))
+        print(f"\n{label}, class {k}: estimated L1 {estimate.l1:.2e}, true {true:.2e}, ratio {estimate.l1 / true:.2f}")
+        assert true / 3 <= estimate.l1 <= 3 * true

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from analytic import column_field, observed_order
+from analytic import check_column_estimates, column_field, observed_order
 
 from popbal import KinematicField, default_field, perpetual_avalanche, steady_intruder
 from popbal.closures import HarmonicScaling, KineticStressSegregation, PowerLawScaling, SegregationParameters, ShearGravitySegregation
@@ -213,23 +213,9 @@ def test_error_estimate_bounds_the_column_error_within_a_factor_of_three(scheme:
     sizes, reference = np.array(TRIDISPERSE[0]), np.array(TRIDISPERSE[1])
     closures = {"segregation": KineticStressSegregation("higher")}
     field = column_field(falling_pressure, 20, DEPTH)
-    inventories = exact_column_inventories(field.grid.z_edges, falling_pressure, sizes, reference, DEPTH / 2, C, TAU, "class", **closures)
+    z = field.grid.z_edges
+    exact_model = (falling_pressure, sizes, reference, DEPTH / 2, C, TAU, "class")
+    inventories = exact_column_inventories(z, *exact_model, **closures)
     state = steady_mixture(field, sizes, inventories / DEPTH, c=C, tau=TAU, scheme=scheme, **closures)
-    exact_phi = exact_column_inventories(field.grid.z_edges, falling_pressure, sizes, reference, DEPTH / 2, C, TAU, "class", **closures)
-    assert np.allclose(exact_phi, inventories)
-    # cell averages of the exact state, from its inventories per cell
-    z_edges = field.grid.z_edges
-    cell_means = np.array(
-        [
-            exact_column_inventories(z_edges[j : j + 2], falling_pressure, sizes, reference, DEPTH / 2, C, TAU, "class", **closures)
-            / (z_edges[j + 1] - z_edges[j])
-            for j in range(field.shape[1])
-        ]
-    )
-    dz = np.diff(z_edges)
-    for k, estimate in enumerate(state.error_estimate):
-        density = state.phi[0, :, k] / np.sum(state.phi[0, :, k] * dz)
-        exact = cell_means[:, k] / np.sum(cell_means[:, k] * dz)
-        true = float(np.sum(np.abs(density - exact) * dz))
-        print(f"\n{scheme}, class {k}: estimated L1 {estimate.l1:.2e}, true {true:.2e}, ratio {estimate.l1 / true:.2f}")
-        assert true / 3 <= estimate.l1 <= 3 * true
+    cells = np.array([exact_column_inventories(z[j : j + 2], *exact_model, **closures) for j in range(field.shape[1])])
+    check_column_estimates(state.phi[0], cells / np.diff(z)[:, None], z, state.error_estimate, scheme)

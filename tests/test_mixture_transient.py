@@ -154,7 +154,7 @@ def test_an_interrupted_transient_run_resumes_from_its_last_snapshot(
 @pytest.mark.parametrize("scheme", ["corrected", "exponential_fitting"])
 def test_transient_mixture_error_estimate_bounds_the_column_error(scheme: str) -> None:
     """A column run to its exact zero-flux state (t ≫ the diffusion time): the estimate within a factor of 3."""
-    from analytic import column_field
+    from analytic import check_column_estimates, column_field
 
     from popbal.mixture.column import exact_column_inventories
 
@@ -169,11 +169,4 @@ def test_transient_mixture_error_estimate_bounds_the_column_error(scheme: str) -
     inventories = exact_column_inventories(z, *exact_model, segregation=segregation)
     run = evolve_mixture(field, sizes, inventories / depth, 3000.0, dt=10.0, scheme=scheme, n_snapshots=2, **model)
     cells = np.array([exact_column_inventories(z[j : j + 2], *exact_model, segregation=segregation) for j in range(20)])
-    cells /= np.diff(z)[:, None]
-    dz = np.diff(z)
-    for k, estimate in enumerate(run.error_estimate):
-        density = run.phi[0, :, k] / np.sum(run.phi[0, :, k] * dz)
-        exact = cells[:, k] / np.sum(cells[:, k] * dz)
-        true = float(np.sum(np.abs(density - exact) * dz))
-        print(f"\n{scheme}, class {k}: estimated L1 {estimate.l1:.2e}, true {true:.2e}, ratio {estimate.l1 / true:.2f}")
-        assert true / 3 <= estimate.l1 <= 3 * true
+    check_column_estimates(run.phi[0], cells / np.diff(z)[:, None], z, run.error_estimate, scheme)
