@@ -21,6 +21,7 @@ For each intruder size:
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
 from dataclasses import field as dataclass_field
@@ -291,6 +292,9 @@ def adaptive_steady(
         )
         levels.append(dict(fine.info, level="fine"))
         estimate = richardson_estimate(fine.grid, fine.density, coarse.grid, coarse.density, ratio=2.0, order=order)
+        iteration = fine.info.get("picard_error", 0.0)
+        if np.isfinite(iteration) and iteration > 0:  # the fine solve's distance from its own fixed point, in L1
+            estimate = dataclasses.replace(estimate, l1=estimate.l1 + iteration, method="richardson + picard")
         levels[-1]["error_estimate"] = estimate.as_dict()
         if _within(estimate, fine.grid, fine.density, accuracy):
             return AdaptiveSolution(fine, estimate, levels)
