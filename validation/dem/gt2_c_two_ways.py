@@ -83,6 +83,23 @@ def where_mass(p: np.ndarray, x: np.ndarray, z: np.ndarray, top: np.ndarray) -> 
     return {"centroid": [float(p @ x), float(p @ z)], "surface_layer": float(p[top].sum())}
 
 
+def fit_field(field_names: tuple[str, ...]) -> tuple[Any, Any, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The merged GT2 field and what the fits need on its active cells.
+
+    Returns the field, its DEM report, the uniform density's cell probabilities,
+    the cell centres x and z (m), and the mask of the surface layer (cells within
+    :data:`SURFACE_GRAINS` grains of the free surface), each on the active cells.
+    """
+    field, report = dem_field(merged_run(field_names))
+    grid = field.grid
+    uniform = density_probabilities(grid, np.where(grid.mask, 1.0, 0.0)[..., None])[:, 0]
+    x = np.broadcast_to(grid.x[:, None], grid.shape)[grid.mask]
+    z = np.broadcast_to(grid.z[None, :], grid.shape)[grid.mask]
+    diameter = float(merged_run(field_names[:1]).provenance["cell"]["diameter"])
+    top = grid.z[None, :] > (np.asarray(report.free_surface)[:, None] - SURFACE_GRAINS * diameter)
+    return field, report, uniform, x, z, np.broadcast_to(top, grid.shape)[grid.mask]
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--segregation", type=Path, default=RESULTS / "dem_gt2_segregation.json")
@@ -98,14 +115,8 @@ def main(argv: list[str] | None = None) -> None:
         raise ValueError(
             f"dem_gt2_segregation.json used the field {direct['field_runs']}, the run files are {field_names}; run gt2_segregation.py"
         )
-    field, report = dem_field(merged_run(field_names))
+    field, report, uniform, x, z, top = fit_field(field_names)
     grid = field.grid
-    uniform = density_probabilities(grid, np.where(grid.mask, 1.0, 0.0)[..., None])[:, 0]
-    x = np.broadcast_to(grid.x[:, None], grid.shape)[grid.mask]
-    z = np.broadcast_to(grid.z[None, :], grid.shape)[grid.mask]
-    diameter = float(merged_run(field_names[:1]).provenance["cell"]["diameter"])
-    top = grid.z[None, :] > (np.asarray(report.free_surface)[:, None] - SURFACE_GRAINS * diameter)
-    top = np.broadcast_to(top, grid.shape)[grid.mask]
     lag = str(MAIN_LAG)
     n_c = round(PER_DECADE * math.log10(C_BOUNDS[1] / C_BOUNDS[0])) + 1
     c_grid = np.geomspace(*C_BOUNDS, n_c)

@@ -72,12 +72,11 @@ from typing import Any
 
 import numpy as np
 from c_two_ways import Model, kl, probabilities, refine, unit_histograms, write_record
-from gt2_c_two_ways import l1, where_mass
-from gt2_segregation import GT2_FIELD, GT2_RUNS, RESULTS, SURFACE_GRAINS, merged_run, size_tracks, stored
+from gt2_c_two_ways import fit_field, l1, where_mass
+from gt2_segregation import GT2_FIELD, GT2_RUNS, RESULTS, SURFACE_GRAINS, size_tracks, stored
 from scipy.optimize import minimize
 
 from popbal import steady_intruder
-from popbal.dem.field import dem_field
 from popbal.fitting.distances import density_probabilities
 from popbal.solvers.stationary import IllConditionedSteadyState
 
@@ -217,14 +216,8 @@ def main(argv: list[str] | None = None) -> None:
     field_names = stored(GT2_FIELD)
     if direct["field_runs"] != list(field_names) or two_ways["field_runs"] != list(field_names):
         raise ValueError("the JSON records used another field; run gt2_segregation.py and gt2_c_two_ways.py")
-    field, report = dem_field(merged_run(field_names))
+    field, report, uniform, x, z, top = fit_field(field_names)
     grid = field.grid
-    uniform = density_probabilities(grid, np.where(grid.mask, 1.0, 0.0)[..., None])[:, 0]
-    x = np.broadcast_to(grid.x[:, None], grid.shape)[grid.mask]
-    z = np.broadcast_to(grid.z[None, :], grid.shape)[grid.mask]
-    diameter = float(merged_run(field_names[:1]).provenance["cell"]["diameter"])
-    top = grid.z[None, :] > (np.asarray(report.free_surface)[:, None] - SURFACE_GRAINS * diameter)
-    top = np.broadcast_to(top, grid.shape)[grid.mask]
     c_grid = np.geomspace(*C_BOUNDS, round(PER_DECADE * math.log10(C_BOUNDS[1] / C_BOUNDS[0])) + 1)
     tau_grid = np.geomspace(*TAU_BOUNDS, round(PER_DECADE * math.log10(TAU_BOUNDS[1] / TAU_BOUNDS[0])) + 1)
     previous = {f"{row['size_ratio']:g}": row for row in two_ways["sizes"]}
