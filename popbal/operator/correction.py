@@ -16,12 +16,11 @@ positive scheme whose coefficients depend on the values. Where a face is resolve
 (``|C| ≪ ℓ``) the flux is the higher-order one to ``O(C³/ℓ²)``; the cap acts only
 where the values change by a large factor from one cell to the next (the far tails).
 
-:func:`capped_correction` (compiled scalar, with the derivatives of ``Ĉ``) is
-the only definition. :func:`capped_donor_rates` applies it to arrays for the
-intruder's generators (:class:`popbal.solvers.corrected.CappedCorrection`,
-rates in 1/s), and the compiled mixture kernel calls it face by face
-(:mod:`popbal.mixture.correction`, coefficients in m/s): the formula is
-scale-free, so each passes its own units.
+:func:`capped_correction` (compiled scalar) is the only definition.
+:func:`capped_donor_rates` applies it to arrays, for the intruder's generators
+(:class:`popbal.solvers.corrected.CappedCorrection`, rates in 1/s) and the
+mixture's frozen exchange coefficients (:mod:`popbal.mixture.correction`, m/s):
+the formula is scale-free, so each passes its own units.
 """
 
 from __future__ import annotations
@@ -39,30 +38,19 @@ CORRECTION_CAP = 1.0
 @numba.njit(cache=True)
 def capped_correction(
     extra_lower: float, extra_upper: float, positive_total: float, value_lower: float, value_upper: float, cap: float
-) -> tuple[float, float, float]:  # pragma: no cover - compiled
-    """``Ĉ`` and its derivatives ``∂Ĉ/∂P_L``, ``∂Ĉ/∂P_U`` on one face (the coefficients frozen).
-
-    ``extra_lower = a_c − a_e``, ``extra_upper = b_c − b_e``, ``positive_total = a_e + b_e``.
-    """
+) -> float:  # pragma: no cover - compiled
+    """``Ĉ`` on one face: ``extra_lower = a_c − a_e``, ``extra_upper = b_c − b_e``, ``positive_total = a_e + b_e``."""
     correction = extra_lower * value_lower - extra_upper * value_upper
-    donor_lower = correction > 0.0
-    limit = cap * positive_total * (value_lower if donor_lower else value_upper)
+    limit = cap * positive_total * (value_lower if correction > 0.0 else value_upper)
     if not limit > 0.0:
-        return 0.0, 0.0, 0.0
-    x = correction / limit
-    t = math.tanh(x)
-    sech2 = 1.0 - t * t
-    # Ĉ = ℓ tanh(C/ℓ): ∂Ĉ/∂P = sech² ∂C/∂P + (tanh x − x sech² x) ∂ℓ/∂P
-    limit_slope = (t - x * sech2) * cap * positive_total
-    d_lower = sech2 * extra_lower + (limit_slope if donor_lower else 0.0)
-    d_upper = -sech2 * extra_upper + (0.0 if donor_lower else limit_slope)
-    return limit * t, d_lower, d_upper
+        return 0.0
+    return limit * math.tanh(correction / limit)
 
 
 @numba.njit(cache=True)
 def _capped_values(extra_lower, extra_upper, positive_total, value_lower, value_upper, cap, out) -> None:  # pragma: no cover
     for i in range(extra_lower.size):
-        out[i] = capped_correction(extra_lower[i], extra_upper[i], positive_total[i], value_lower[i], value_upper[i], cap)[0]
+        out[i] = capped_correction(extra_lower[i], extra_upper[i], positive_total[i], value_lower[i], value_upper[i], cap)
 
 
 def capped_donor_rates(
