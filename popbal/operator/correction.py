@@ -16,8 +16,7 @@ positive scheme whose coefficients depend on the values. Where a face is resolve
 (``|C| ≪ ℓ``) the flux is the higher-order one to ``O(C³/ℓ²)``; the cap acts only
 where the values change by a large factor from one cell to the next (the far tails).
 
-:func:`capped_correction` (compiled scalar) is the only definition.
-:func:`capped_donor_rates` applies it to arrays, for the intruder's generators
+:func:`capped_donor_rates` is the only definition, for the intruder's generators
 (:class:`popbal.solvers.corrected.CappedCorrection`, rates in 1/s) and the
 mixture's frozen exchange coefficients (:mod:`popbal.mixture.correction`, m/s):
 the formula is scale-free, so each passes its own units.
@@ -25,32 +24,11 @@ the formula is scale-free, so each passes its own units.
 
 from __future__ import annotations
 
-import math
-
-import numba
 import numpy as np
 
 #: Cap of the correction flow, as a multiple of the positive scheme's coefficients ``a_e + b_e``
 #: times the donor value.
 CORRECTION_CAP = 1.0
-
-
-@numba.njit(cache=True)
-def capped_correction(
-    extra_lower: float, extra_upper: float, positive_total: float, value_lower: float, value_upper: float, cap: float
-) -> float:  # pragma: no cover - compiled
-    """``Ĉ`` on one face: ``extra_lower = a_c − a_e``, ``extra_upper = b_c − b_e``, ``positive_total = a_e + b_e``."""
-    correction = extra_lower * value_lower - extra_upper * value_upper
-    limit = cap * positive_total * (value_lower if correction > 0.0 else value_upper)
-    if not limit > 0.0:
-        return 0.0
-    return limit * math.tanh(correction / limit)
-
-
-@numba.njit(cache=True)
-def _capped_values(extra_lower, extra_upper, positive_total, value_lower, value_upper, cap, out) -> None:  # pragma: no cover
-    for i in range(extra_lower.size):
-        out[i] = capped_correction(extra_lower[i], extra_upper[i], positive_total[i], value_lower[i], value_upper[i], cap)
 
 
 def capped_donor_rates(
@@ -79,7 +57,7 @@ def capped_donor_rates(
     forward, backward : ndarray
         Extra coefficients (≥ 0) to add to ``a_e`` and ``b_e``.
     saturated : float
-        Fraction of faces where the cap is more than half used (``|Ĉ| > ℓ tanh ½``).
+        Fraction of faces where the cap is more than half used (``|C| > ℓ/2``).
 
     Examples
     --------
@@ -94,16 +72,11 @@ def capped_donor_rates(
     >>> bool(backward[1] <= 2.0 and (forward >= 0).all() and (backward >= 0).all())
     True
     """
-    inputs = (extra_lower, extra_upper, positive_total, value_lower, value_upper)
-    arrays = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in inputs))
-    flat = [np.ascontiguousarray(a).ravel() for a in arrays]
-    capped = np.empty_like(flat[0])
-    _capped_values(*flat, float(cap), capped)
-    capped = capped.reshape(arrays[0].shape)
-    low, up = arrays[3], arrays[4]
-    limit = cap * arrays[2] * np.where(capped > 0, low, up)
-    saturated = float(np.mean(np.abs(capped) > math.tanh(0.5) * limit)) if capped.size else 0.0
     tiny = np.finfo(float).tiny
-    forward = np.where(capped > 0, capped / np.maximum(low, tiny), 0.0)
-    backward = np.where(capped < 0, -capped / np.maximum(up, tiny), 0.0)
+    correction = extra_lower * value_lower - extra_upper * value_upper
+    limit = cap * positive_total * np.where(correction > 0, value_lower, value_upper)
+    saturated = float(np.mean(np.abs(correction) > 0.5 * limit)) if correction.size else 0.0
+    capped = limit * np.tanh(np.divide(correction, limit, out=np.zeros_like(limit), where=limit > 0))
+    forward = np.where(capped > 0, capped / np.maximum(value_lower, tiny), 0.0)
+    backward = np.where(capped < 0, -capped / np.maximum(value_upper, tiny), 0.0)
     return forward, backward, saturated

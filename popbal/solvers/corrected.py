@@ -204,7 +204,7 @@ def corrected_stationary_distribution(
         return image / image.sum(), generator, saturated
 
     mixing = AndersonMixing()
-    changes: list[float] = []
+    changes: list[float] = [] if history is None else history
     change, iterations = np.inf, 0
     generator = None
     for iterations in range(1, max_iterations + 1):
@@ -212,8 +212,6 @@ def corrected_stationary_distribution(
         residual = image - mass
         change = float(np.abs(residual).sum())
         changes.append(change)
-        if history is not None:
-            history.append(change)
         if change < tolerance:
             break
         # the map's input must be positive; its output always is
