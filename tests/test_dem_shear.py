@@ -67,11 +67,13 @@ def test_initial_grains_do_not_overlap_and_intruders_keep_five_diameters_apart()
     assert np.all(apart[~np.eye(4, dtype=bool)] >= need[~np.eye(4, dtype=bool)] * 0.999)
 
 
-def test_restart_deck_keeps_the_stored_pair_style():
+def test_restart_deck_sets_the_pair_style_again_but_not_the_densities():
     cell = ShearCell(geometry=COUETTE)
-    assert any(line.startswith("pair_coeff * * hooke") for line in setup_commands(cell, "read_data x"))
+    fresh = setup_commands(cell, "read_data x")
     restart = setup_commands(cell, "read_restart restart.100")
-    assert not any(line.startswith("pair_") for line in restart) and "boundary p fm p" in restart
+    for deck in (fresh, restart):
+        assert any(line.startswith("pair_coeff * * hooke") for line in deck) and "boundary p fm p" in deck
+    assert any(line.startswith("set type") for line in fresh) and not any(line.startswith("set type") for line in restart)
 
 
 def test_psi6_is_one_on_a_hexagonal_lattice_and_small_in_a_random_gas():
@@ -112,6 +114,11 @@ def test_gravity_free_flow_follows_the_imposed_profile_and_restarts_at_the_store
     u = np.nanmean(data["bin_velocity"][late, :, 0], axis=0)
     assert np.corrcoef(u, np.sin(cell.wavenumber * z))[0, 1] > 0.8  # the sign of ū follows U sin(2πz/H)
     assert np.all(np.isfinite(data["intruder_positions"])) and np.all(data["psi6"] < 0.9)
+    # the grains still collide after the restart: the contact pressure of the continued segment is that
+    # of the first (a restored pair style without re-issued coefficients computed none: free flight)
+    pressure = np.nanmean(data["bin_contact_stress"][:, :, [0, 2]], axis=(1, 2))
+    before, after = pressure[(times > 0.5) & (times <= 0.72)].mean(), pressure[times > 0.74].mean()
+    assert before > 0 and 0.5 < after / before < 2.0
     with pytest.raises(ValueError, match="another cell"):
         run_shear(ShearCell(geometry=KOLMOGOROV, length=12 * D, height=12 * D), 2.0, tmp_path)
 

@@ -349,8 +349,11 @@ def setup_commands(cell: ShearCell, source: str) -> list[str]:
     ----------
     cell : ShearCell
     source : str
-        ``"read_data FILE"`` for a new run or ``"read_restart FILE"`` to continue one (the
-        pair style, its coefficients and the contact history come from the restart file).
+        ``"read_data FILE"`` for a new run or ``"read_restart FILE"`` to continue one. The pair
+        style and its coefficients are given in both cases: LAMMPS 22 Jul 2025 restores
+        ``pair_style granular`` from a restart file but computes no contact forces with it (the
+        grains fly freely), while a re-issued pair style takes the stored contact history back
+        ("Resetting peratom fix info from restart file: NEIGH_HISTORY").
     """
     fresh = source.startswith("read_data")
     d = cell.diameter
@@ -372,7 +375,9 @@ def setup_commands(cell: ShearCell, source: str) -> list[str]:
         f"boundary p {'p' if cell.gravity_free else 'fm'} p",
         "newton off",
         source,
-        *([f"set type * density/disc {cell.areal_density:.10g}", "pair_style granular", f"pair_coeff * * {model}"] if fresh else []),
+        *([f"set type * density/disc {cell.areal_density:.10g}"] if fresh else []),
+        "pair_style granular",
+        f"pair_coeff * * {model}",
         "comm_modify vel yes",
         f"group wall_bottom type {WALL_BOTTOM}",
         f"group wall_top type {WALL_TOP}",
