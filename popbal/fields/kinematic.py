@@ -59,6 +59,12 @@ class KinematicField:
         Area (2D) or volume fraction of grains in each cell, in (0, 1], standing for
         ρ̄ / ρ_grain. A DEM average sets it; PIV users may pass one. Needed by
         :class:`~popbal.closures.DensityWeightedSegregation`. Ignored outside the mask.
+    measured_shear_rate : ndarray, shape (nx, nz), optional
+        Shear rate |γ̇| measured with the kinematics, 1/s, ≥ 0. Where given it is the
+        field's :attr:`shear_rate` in place of the derivative of the face velocities. A
+        flow uniform along x and periodic in it (a Couette cell, a steady chute, a
+        periodic DEM box) is a single column, whose x-faces are walls: it carries no
+        ū_x, so its shear rate must be passed this way. Ignored outside the mask.
     """
 
     def __init__(
@@ -73,6 +79,7 @@ class KinematicField:
         metadata: Mapping[str, Any] | None = None,
         projection: ProjectionReport | None = None,
         solid_fraction: ArrayLike | None = None,
+        measured_shear_rate: ArrayLike | None = None,
     ) -> None:
         if not isinstance(grid, RectilinearGrid):
             raise InputTypeError(f"grid must be a RectilinearGrid, got {type(grid).__name__}")
@@ -84,6 +91,7 @@ class KinematicField:
         _require_admissible_stress(grid, **stress)
         self.Kxx, self.Kxz, self.Kzz = stress["Kxx"], stress["Kxz"], stress["Kzz"]
         self.solid_fraction = None if solid_fraction is None else _solid_fraction(solid_fraction, grid)
+        self.measured_shear_rate = None if measured_shear_rate is None else _shear_rate(measured_shear_rate, grid)
         self.metadata: dict[str, Any] = dict(metadata or {})
         self.projection = projection
         self._require_divergence_free()
@@ -104,6 +112,7 @@ class KinematicField:
         metadata: Mapping[str, Any] | None = None,
         projection_threshold: float = DEFAULT_PROJECTION_THRESHOLD,
         solid_fraction: ArrayLike | None = None,
+        measured_shear_rate: ArrayLike | None = None,
     ) -> KinematicField:
         """Field from cell-centred arrays, with the velocity projected to be divergence-free.
 
@@ -128,6 +137,8 @@ class KinematicField:
             velocity far from divergence-free.
         solid_fraction : array_like, shape (nx, nz), optional
             Fraction of each cell covered by grains, in (0, 1] in active cells.
+        measured_shear_rate : array_like, shape (nx, nz), optional
+            Measured |γ̇|, 1/s (see :class:`KinematicField`).
 
         Returns
         -------
@@ -146,7 +157,18 @@ class KinematicField:
         ux_face, uz_face, report = project_divergence_free(
             grid, face_interpolate(ux_c, grid, 0), face_interpolate(uz_c, grid, 1), projection_threshold
         )
-        return cls(grid, ux_face, uz_face, Kxx, Kxz, Kzz, metadata=metadata, projection=report, solid_fraction=solid_fraction)
+        return cls(
+            grid,
+            ux_face,
+            uz_face,
+            Kxx,
+            Kxz,
+            Kzz,
+            metadata=metadata,
+            projection=report,
+            solid_fraction=solid_fraction,
+            measured_shear_rate=measured_shear_rate,
+        )
 
     @classmethod
     def from_stream_function(
@@ -159,6 +181,7 @@ class KinematicField:
         *,
         metadata: Mapping[str, Any] | None = None,
         solid_fraction: ArrayLike | None = None,
+        measured_shear_rate: ArrayLike | None = None,
     ) -> KinematicField:
         """Field whose face velocities derive from a stream function at cell corners.
 
@@ -176,6 +199,8 @@ class KinematicField:
             Provenance carried into outputs.
         solid_fraction : array_like, shape (nx, nz), optional
             Fraction of each cell covered by grains, in (0, 1] in active cells.
+        measured_shear_rate : array_like, shape (nx, nz), optional
+            Measured |γ̇|, 1/s (see :class:`KinematicField`).
         """
         nx, nz = grid.shape
         psi = np.asarray(stream_function, dtype=float)
@@ -187,7 +212,9 @@ class KinematicField:
         speed = max(float(np.abs(ux_face).max()), float(np.abs(uz_face).max()))
         ux_face = _zero_round_off(ux_face, grid.open_x_faces, speed)
         uz_face = _zero_round_off(uz_face, grid.open_z_faces, speed)
-        return cls(grid, ux_face, uz_face, Kxx, Kxz, Kzz, metadata=metadata, solid_fraction=solid_fraction)
+        return cls(
+            grid, ux_face, uz_face, Kxx, Kxz, Kzz, metadata=metadata, solid_fraction=solid_fraction, measured_shear_rate=measured_shear_rate
+        )
 
     @classmethod
     def from_piv(
@@ -270,10 +297,13 @@ class KinematicField:
     def shear_rate(self) -> np.ndarray:
         """Magnitude of the deviatoric strain rate ``|γ̇| = √((∂_x u_x − ∂_z u_z)² + (∂_z u_x + ∂_x u_z)²)``, 1/s.
 
-        Of the cell-centred mean velocity, shape (nx, nz), zero outside the mask; for a
-        divergence-free velocity it equals ``√(2 D:D)``. Derivatives are central between
-        active neighbours and one-sided at walls and mask edges.
+        The :attr:`measured_shear_rate` where one was given; otherwise of the cell-centred
+        mean velocity, shape (nx, nz), zero outside the mask; for a divergence-free
+        velocity it equals ``√(2 D:D)``. Derivatives are central between active
+        neighbours and one-sided at walls and mask edges.
         """
+        if self.measured_shear_rate is not None:
+            return self.measured_shear_rate
         grid = self.grid
         ux, uz = self.cell_velocity
         dux_dx, dux_dz = cell_derivative(ux, grid, 0), cell_derivative(ux, grid, 1)
@@ -357,6 +387,16 @@ def _solid_fraction(values: ArrayLike, grid: RectilinearGrid) -> np.ndarray:
     result = np.where(grid.mask, array, 1.0)
     result.setflags(write=False)
     return result
+
+
+def _shear_rate(values: ArrayLike, grid: RectilinearGrid) -> np.ndarray:
+    """A measured shear rate, ≥ 0 on active cells (0 elsewhere)."""
+    array = _cell_array("measured_shear_rate", values, grid)
+    if np.any(array < 0):
+        raise InputError(
+            f"measured_shear_rate must be >= 0 (it is the magnitude |γ̇|, 1/s), got {float(array.min()):.3g}; pass np.abs of a signed du/dz"
+        )
+    return array
 
 
 def _require_admissible_stress(grid: RectilinearGrid, Kxx: np.ndarray, Kxz: np.ndarray, Kzz: np.ndarray) -> None:

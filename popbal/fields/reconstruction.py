@@ -164,6 +164,10 @@ def reconstructed_field(field: KinematicField, x_edges: ArrayLike, z_edges: Arra
     if field.solid_fraction is not None:  # limited like K, and kept within the data's range
         data = field.solid_fraction[old.mask] if old.mask.any() else np.ones(1)
         solid = np.where(grid.mask, np.clip(_stress_on(field.solid_fraction, old, grid), data.min(), data.max()), 1.0)
+    rate = None
+    if field.measured_shear_rate is not None:  # likewise: a measured |γ̇| stays within its data's range
+        data = field.measured_shear_rate[old.mask] if old.mask.any() else np.zeros(1)
+        rate = np.where(grid.mask, np.clip(_stress_on(field.measured_shear_rate, old, grid), data.min(), data.max()), 0.0)
     metadata = dict(field.metadata)
     metadata["reconstructed_from"] = {"shape": list(old.shape), "new_shape": list(grid.shape)}
-    return KinematicField(grid, ux_face, uz_face, kxx, kxz, kzz, metadata=metadata, solid_fraction=solid)
+    return KinematicField(grid, ux_face, uz_face, kxx, kxz, kzz, metadata=metadata, solid_fraction=solid, measured_shear_rate=rate)

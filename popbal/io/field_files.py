@@ -40,6 +40,8 @@ def save_field(field: KinematicField, path: str | os.PathLike) -> Path:
     }
     if field.solid_fraction is not None:
         cell_data["solid_fraction"] = field.solid_fraction
+    if field.measured_shear_rate is not None:
+        cell_data["measured_shear_rate"] = field.measured_shear_rate
     path = write_grid_vtu(path, field.grid, cell_data, {"stream_function": field.stream_function()}, metadata=field.metadata)
     write_text_atomic(provenance_path(path), json.dumps(field.metadata, indent=2, sort_keys=True) + "\n")
     return path
@@ -84,7 +86,8 @@ def require_consistent_derived_arrays(path: Path, field: KinematicField, cells: 
             raise InputError(
                 f"{path}: the stored cell array {name!r} disagrees with the value popbal derives from {source} "
                 f"(stored {stored[worst]:.6g}, derived {derived[worst]:.6g} in cell {tuple(map(int, worst))}); "
-                f"popbal reads the field from 'stream_function', 'K_xx', 'K_xz', 'K_zz', 'mask' and 'solid_fraction' only, so an "
+                "popbal reads the field from 'stream_function', 'K_xx', 'K_xz', 'K_zz', 'mask', 'solid_fraction' and "
+                f"'measured_shear_rate' only, so an "
                 f"edit of {name!r} would be ignored: edit those arrays instead, or delete {name!r} from the file"
             )
 
@@ -118,6 +121,7 @@ def load_field(path: str | os.PathLike) -> KinematicField:
         cells["K_zz"],
         metadata=metadata,
         solid_fraction=cells.get("solid_fraction"),
+        measured_shear_rate=cells.get("measured_shear_rate"),
     )
     require_consistent_derived_arrays(path, field, cells)
     return field

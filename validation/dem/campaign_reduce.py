@@ -1,22 +1,28 @@
-"""First look at a finished campaign run: do intruders segregate without gravity?
+"""First look at a finished campaign run: where do the intruders go?
 
 Reads the run ``validation/dem/runs/campaign/<run>/`` (its ``results.npz``, gathered from the run's frame files) and
-writes ``validation/results/dem_campaign_<run>.md``: the bulk's mean-velocity, kinetic-pressure
-and shear-rate profiles, their correlation (the drivers must not be collinear to separate laws),
-and per intruder size the share of time spent in the high-shear half of the gravity-free
-Kolmogorov cell (|cos 2πz/H| > 1/√2; 0.5 without segregation) and the mean kinetic pressure it
-samples relative to the bulk's mean, with 95 % intervals from a bootstrap over 30 s blocks.
-Without gravity the gravity-driven laws (shear–gravity, TAG) predict no segregation; the paper's
-kinetic-stress law predicts large grains towards higher kinetic stress.
+writes ``validation/results/dem_campaign_<run>.md``, with 95 % intervals from a bootstrap over 30 s blocks.
 
-Run: ``python validation/dem/campaign_reduce.py a_seed1`` (seconds).
+- **Gravity-free shear (a):** the bulk's mean-velocity, kinetic-pressure and shear-rate profiles,
+  their correlation (the drivers must not be collinear to separate laws), and per intruder size the
+  share of time spent in the high-shear half of the Kolmogorov cell (|cos 2πz/H| > 1/√2; 0.5 without
+  segregation) and the mean kinetic pressure it samples relative to the bulk's mean. Without gravity
+  the gravity-driven laws (shear–gravity, TAG) predict no segregation; the paper's kinetic-stress law
+  predicts large grains towards higher kinetic stress.
+- **Gravity Couette (b):** the profiles of shear rate, kinetic pressure and contact pressure with the
+  sign of their vertical gradients (each law's direction: towards higher K, higher γ̇, or along −∇p),
+  and per intruder size its mean height as a fraction of the gap, beside the bulk's own mean height.
+
+Run: ``python validation/dem/campaign_reduce.py a_seed1`` or ``b_seed1`` (seconds).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +30,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # validation/: the shared provenance record
 from provenance import provenance, with_provenance_line  # noqa: E402
 
+from popbal.dem.shear import COUETTE  # noqa: E402
 from popbal.dem.shear_run import collect  # noqa: E402
 from popbal.io.atomic import write_text_atomic  # noqa: E402
 
@@ -43,6 +50,73 @@ def block_bootstrap(values: np.ndarray, times: np.ndarray, rng: np.random.Genera
     return float(low), float(high)
 
 
+def interior_slope(values: np.ndarray, z: np.ndarray) -> float:
+    """Least-squares slope d(values)/dz over the finite entries away from the walls (2 bins each side)."""
+    keep = np.flatnonzero(np.isfinite(values))[2:-2]
+    return float(np.polyfit(z[keep], values[keep], 1)[0])
+
+
+def couette_lines(run: str, data: np.lib.npyio.NpzFile, start: float) -> list[str]:
+    """The report of a gravity Couette run (geometry b)."""
+    times = data["times"]
+    late = times > TRANSIENT
+    z_edges = data["z_edges"]
+    z = 0.5 * (z_edges[1:] + z_edges[:-1])
+    gap = float(np.nanmean(data["gap"][late]))
+    count = np.nanmean(data["bin_count"][late], axis=0)
+    with warnings.catch_warnings():  # the bins above the layer are empty in every frame
+        warnings.simplefilter("ignore", RuntimeWarning)
+        u = np.nanmean(np.where(data["bin_count"][late] > 0, data["bin_velocity"][late, :, 0], np.nan), axis=0)
+        stress = np.nanmean(np.where(data["bin_count"][late, :, None] > 0, data["bin_kinetic_stress"][late], np.nan), axis=0)
+    kinetic = 0.5 * (stress[:, 0] + stress[:, 2])
+    contact = np.nanmean(data["bin_contact_stress"][late][:, :, [0, 2]], axis=(0, 2))
+    shear = np.abs(np.gradient(u, z))
+    filled = count > 0.5 * np.nanmax(count)
+    contact = np.where(filled, contact, np.nan)
+    kinetic, shear = np.where(filled, kinetic, np.nan), np.where(filled, shear, np.nan)
+    inside = np.flatnonzero(filled)[2:-2]
+    drivers = {"shear rate γ̇ (1/s)": shear, "kinetic pressure tr K/2 (m²/s²)": kinetic, "contact pressure p (N/m)": contact}
+    bulk_height = float(np.sum(count[filled] * z[filled]) / np.sum(count[filled]) / gap)
+    rng = np.random.default_rng(1)
+    rows = []
+    for k, ratio in enumerate(data["intruder_ratios"]):
+        fraction = data["intruder_positions"][late, k, 1] / gap
+        rows.append((float(ratio), float(fraction.mean()), block_bootstrap(fraction, times[late], rng)))
+    lines = [
+        f"# Campaign run {run}: the sheared gravity layer",
+        "",
+        f"Written by `python validation/dem/campaign_reduce.py {run}` in {time.perf_counter() - start:.1f} s. "
+        f"{times[late].size} frames over {times[late][-1] - times[late][0]:.0f} s of flow after a {TRANSIENT:g} s transient; "
+        f"one intruder of each size, so each row is one track; intervals: bootstrap over {BLOCK:g} s blocks ({REPLICATES} replicates). "
+        f"Heights are fractions of the mean gap between the walls, {gap * 1e3:.1f} mm.",
+        "",
+        f"Bulk: ū_x from {np.nanmin(u):+.2f} to {np.nanmax(u):+.2f} m/s; grains per bin {count[filled].max():.0f} (bottom) to "
+        f"{count[filled].min():.0f}: the layer dilates upwards. The bulk's own mean height: {bulk_height:.3f} of the gap.",
+        "",
+        "| driver | bottom | top | slope over the interior (per m) | towards |",
+        "|---|---|---|---|---|",
+    ]
+    for name, values in drivers.items():
+        slope = interior_slope(values, z)
+        lines.append(f"| {name} | {values[inside[0]]:.3g} | {values[inside[-1]]:.3g} | {slope:+.3g} | {'up' if slope > 0 else 'down'} |")
+    correlation = np.corrcoef(np.vstack([v[inside] for v in drivers.values()]))
+    lines += [
+        "",
+        f"Correlation of the profiles over the interior: γ̇–K {correlation[0, 1]:+.2f}, γ̇–p {correlation[0, 2]:+.2f}, "
+        f"K–p {correlation[1, 2]:+.2f}.",
+        "",
+        "| s/s̄ | mean height / gap [95 %] |",
+        "|---|---|",
+        *[f"| {ratio:g} | {mean:.3f} [{ci[0]:.3f}, {ci[1]:.3f}] |" for ratio, mean, ci in rows],
+        "",
+        "Reading: towards higher K, towards higher γ̇ and along −∇p all point **up** here, so an intruder "
+        "above the bulk's mean height agrees with every law's direction and does not tell them apart; "
+        "only the magnitudes, fitted jointly with the other geometries, can. One seed and one intruder "
+        "per size: a first look, not the campaign's fit.",
+    ]
+    return lines
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("run", help="run folder name under validation/dem/runs/campaign, e.g. a_seed1")
@@ -50,6 +124,11 @@ def main(argv: list[str] | None = None) -> None:
     start = time.perf_counter()
     # results.npz gathers the run's frames_*.npz checkpoints; it is rebuilt here, not stored twice in git
     data = np.load(collect(RUNS / args.run))
+    if json.loads((RUNS / args.run / "state.json").read_text(encoding="utf-8"))["cell"]["geometry"] == COUETTE:
+        lines = couette_lines(args.run, data, start)
+        write_text_atomic(RESULTS / f"dem_campaign_{args.run}.md", with_provenance_line("\n".join(lines) + "\n", provenance(__file__)))
+        print("\n".join(lines))
+        return
     times = data["times"]
     late = times > TRANSIENT
     z_edges = data["z_edges"]

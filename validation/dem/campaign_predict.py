@@ -1,0 +1,345 @@
+"""Out-of-sample predictions of a campaign run: each law, with the coefficients fitted on other geometries.
+
+The gravity Couette cell (geometry b) is uniform along x and periodic in it, so popbal models it as a
+single column of the run's 1-s̄ bins (``popbal.KinematicField`` with the DEM's own kinetic stress,
+solid fraction and ``measured_shear_rate`` |dū/dz|). The laws and their coefficients are those fitted
+on the disk-belt cell, GT2 and the chute by ``validation/dem/out_of_sample.py``
+(``validation/results/closure_out_of_sample.json``); nothing here is fitted to this run. The diffusivity
+is the run's own, measured and not a law under test: each size's vertical D from the mean-squared
+displacement of its track (lags 0.08–0.2 s, where MSD/2t is flat), as ``D = τ tr K / 2`` with one τ
+per size (``KineticStressDiffusivity(size_exponent=0)``, τ = D / ⟨tr K/2⟩ over the heights the
+intruder visits), so D follows K up the layer.
+
+An intruder's centre stays a radius away from the walls, so each size's column leaves out the bins whose
+centre is closer than that to the bottom of the bed or the top wall. Each prediction is popbal's steady
+density of one intruder on the column refined 8× in z (the bins'
+profiles interpolated by ``reconstructed_field``; ``resolution="field"``, the corrected scheme), with the
+L1 difference from the 4× column as its error estimate. The adaptive solver is not used: it would also
+split the column along x, whose faces are walls, not the periodic boundary the DEM has, and the
+kinetic stress's ∂K_xz/∂z would then press the density onto one of them. It is compared with the DEM
+track's height histogram on the run's bins (KL, DEM ‖ model) and its mean height (fraction of the gap;
+DEM intervals: bootstrap over 30 s blocks).
+
+Not predicted: TAG's laws with the chute's B. Their rate ``B g γ̇ s̄² F / (C g s̄ + p/ρ)`` needs the
+contact pressure, which here is mostly the top wall's load (10 N/m, p/ρ ≈ 3.6 m²/s² against the
+layer's weight ≈ 1.6); popbal's lithostatic pressure starts from zero at the top of the bed, so it would
+overstate the rate. Fitted on the cells, TAG's B is 0: no segregation, the ``none`` row.
+
+Run: ``python validation/dem/campaign_predict.py b_seed1`` (about a minute).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # validation/: the shared provenance record
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # the campaign's block bootstrap
+from campaign_reduce import BLOCK, RUNS, TRANSIENT, block_bootstrap  # noqa: E402
+from provenance import provenance, with_provenance_line  # noqa: E402
+
+import popbal  # noqa: E402
+from popbal.closures import KineticStressDiffusivity, KineticStressSegregation, ShearGravitySegregation  # noqa: E402
+from popbal.dem.shear import COUETTE  # noqa: E402
+from popbal.dem.shear_run import collect  # noqa: E402
+from popbal.fields.grid import RectilinearGrid  # noqa: E402
+from popbal.fields.reconstruction import reconstructed_field, subdivide_edges  # noqa: E402
+from popbal.io.atomic import write_text_atomic  # noqa: E402
+
+RESULTS = Path(__file__).resolve().parents[1] / "results"
+FITS = RESULTS / "closure_out_of_sample.json"
+#: Lags of the mean-squared displacement over which D is read, in frames (0.04 s each).
+MSD_LAGS = (2, 3, 4, 5)
+#: Refinements in z of the column (coarse, fine): the fine one is the answer, their difference its error.
+REFINEMENTS = (4, 8)
+#: The laws predicted, with the geometry each coefficient was fitted on.
+PREDICTED = (
+    ("kinetic_stress_towards_higher", "disk-belt cell"),
+    ("kinetic_stress_towards_higher", "GT2 cell"),
+    ("kinetic_stress_towards_lower", "chute"),
+    ("shear_gravity", "disk-belt cell"),
+    ("shear_gravity", "GT2 cell"),
+    ("shear_gravity", "chute"),
+)
+#: Floor of a predicted bin probability in the KL divergence.
+KL_FLOOR = 1e-12
+
+
+def profiles(data: np.lib.npyio.NpzFile, cell: dict) -> dict[str, np.ndarray]:
+    """Time-mean bin profiles over the filled bins (more than half the fullest bin's grains)."""
+    late = data["times"] > TRANSIENT
+    count = np.nanmean(data["bin_count"][late], axis=0)
+    filled = np.flatnonzero(count > 0.5 * count.max())
+    bins = np.arange(filled[0], filled[-1] + 1)
+    with warnings.catch_warnings():  # bins above the layer are empty in every frame
+        warnings.simplefilter("ignore", RuntimeWarning)
+        u = np.nanmean(data["bin_velocity"][late, :, 0], axis=0)
+        stress = np.nanmean(data["bin_kinetic_stress"][late], axis=0)
+    edges = data["z_edges"]
+    z = 0.5 * (edges[1:] + edges[:-1])
+    mass = np.nanmean(data["bin_mass"][late], axis=0)
+    solid = mass / (cell["areal_density"] * cell["length"] * np.diff(edges))
+    return {
+        "z_edges": edges[bins[0] : bins[-1] + 2],
+        "K": stress[bins],
+        "shear_rate": np.abs(np.gradient(u, z))[bins],
+        "solid_fraction": solid[bins],
+    }
+
+
+def column(profile: dict[str, np.ndarray], length: float, radius: float = 0.0, top: float = math.inf) -> popbal.KinematicField:
+    """The run as a single column: DEM kinetic stress, solid fraction and measured shear rate.
+
+    Bins whose centre lies within ``radius`` (m) of the bottom wall's surface (z = 0) or of the
+    top wall's surface ``top`` (m) are inactive: an intruder's centre cannot come closer to a wall
+    than its radius.
+    """
+    edges = profile["z_edges"]
+    centres = 0.5 * (edges[1:] + edges[:-1])
+    reachable = (centres > radius) & (centres < top - radius)
+    grid = RectilinearGrid(np.array([0.0, length]), edges, reachable[None, :])
+    K = profile["K"][None, :, :]
+    return popbal.KinematicField.from_stream_function(
+        grid,
+        np.zeros((2, grid.shape[1] + 1)),
+        K[..., 0],
+        K[..., 1],
+        K[..., 2],
+        solid_fraction=np.clip(profile["solid_fraction"], 1e-3, 1.0)[None, :],
+        measured_shear_rate=profile["shear_rate"][None, :],
+        metadata={"source": "campaign run, single column"},
+    )
+
+
+def measured_diffusivity(heights: np.ndarray, interval: float) -> tuple[float, float]:
+    """Vertical D of one track, m²/s: the mean of MSD / (2 t) over :data:`MSD_LAGS` frames of ``interval`` s.
+
+    Also returns the ratio of MSD / (2 t) at the longest of those lags to that at the shortest (1: flat).
+    """
+    values = [np.mean((heights[lag:] - heights[:-lag]) ** 2) / (2 * lag * interval) for lag in MSD_LAGS]
+    return float(np.mean(values)), float(values[-1] / values[0])
+
+
+def bin_masses(field: popbal.KinematicField, ratio: float, model: popbal.SegregationModel, edges: np.ndarray) -> tuple[np.ndarray, float]:
+    """The steady intruder's probability in each DEM bin, and the L1 change from the coarser column."""
+    masses = []
+    for factor in REFINEMENTS:
+        fine_edges = subdivide_edges(field.grid.z_edges, np.full(field.shape[1], factor))[0]
+        refined = reconstructed_field(field, field.grid.x_edges, fine_edges)
+        result = popbal.steady_intruder(refined, ratio, model=model, resolution="field", estimate_error=False)
+        cell = result.density_xzs[0, :, 0] * np.diff(fine_edges) * float(np.diff(field.grid.x_edges)[0])
+        masses.append(np.add.reduceat(cell, np.arange(0, cell.size, factor)))
+    fine_cells = masses[-1]
+    return fine_cells, float(np.abs(masses[-1] - masses[0]).sum())
+
+
+def law_model(law: str, value: float, tau: float, grain: float) -> popbal.SegregationModel | None:
+    """The model of ``law`` at its fitted coefficient (None: no segregation)."""
+    diffusivity = KineticStressDiffusivity(size_exponent=0.0)
+    if not math.isfinite(value):
+        return None
+    if law.startswith("kinetic_stress"):
+        return popbal.SegregationModel(
+            c=value, tau=tau, diffusivity=diffusivity, segregation=KineticStressSegregation(law.rsplit("_", 1)[1])
+        )
+    return popbal.SegregationModel(
+        c=1.0, tau=tau, diffusivity=diffusivity, segregation=ShearGravitySegregation(B=value, grain_size=grain, tilt=0.0)
+    )
+
+
+def figure(path: Path, edges: np.ndarray, sizes: list[dict], rows: list[dict]) -> None:
+    """DEM height histograms against each law's prediction, one panel per size (PNG, written atomically)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    centres, widths = 0.5 * (edges[1:] + edges[:-1]), np.diff(edges)
+    fig, axes = plt.subplots(1, len(sizes), figsize=(3.2 * len(sizes), 4.2), sharey=True)
+    for k, (ax, size) in enumerate(zip(axes, sizes)):
+        ax.barh(centres, size["histogram"] / widths, height=widths, color="0.8", label="DEM")
+        for row in rows:
+            ax.plot(row["per_size"][k]["bin_mass"] / widths, centres, label=f"{row['law']} ({row['fitted_on']})")
+        ax.set_title(f"s/s̄ = {size['size_ratio']:g}")
+        ax.set_xlabel("probability density (per gap)")
+        ax.set_xscale("symlog", linthresh=1.0)
+    axes[0].set_ylabel("height / gap")
+    axes[-1].legend(fontsize=6, loc="lower right")
+    fig.tight_layout()
+    temporary = path.with_suffix(".tmp.png")
+    fig.savefig(temporary, dpi=120)
+    plt.close(fig)
+    temporary.replace(path)
+
+
+def reading(rows: list[dict], sizes: list[dict]) -> list[str]:
+    """What the table supports and what it does not, with its numbers."""
+    cells = [r for r in rows if r["fitted_on"] in ("disk-belt cell", "GT2 cell")]
+    cell_heights = [p["mean_height"] for r in cells for p in r["per_size"]]
+    none = rows[-1]
+    chute_sg = next(r for r in rows if r["law"] == "shear_gravity" and r["fitted_on"] == "chute")
+    dem = [s["mean_height"] for s in sizes]
+    spread = [s["std_height"] for s in sizes]
+    flat = [s["msd_flatness"] for s in sizes]
+    cell_b = [r["coefficient"] for r in cells if r["law"] == "shear_gravity"]
+    ratio = float(np.mean(cell_b)) / chute_sg["coefficient"]
+    return [
+        "**Reading.** Every law fitted on a belt cell points the right way here (up) but overshoots: "
+        f"mean heights {min(cell_heights):.2f}–{max(cell_heights):.2f} of the gap against the DEM's "
+        f"{min(dem):.2f}–{max(dem):.2f}, KL {min(r['kl_mean'] for r in cells):.1f}–{max(r['kl_mean'] for r in cells):.1f} "
+        f"against no segregation's {none['kl_mean']:.2f}. Kinetic stress towards lower K (the chute's fit) sends "
+        f"them down. Only the chute's shear–gravity coefficient (B = {chute_sg['coefficient']:.3g}) beats no "
+        f"segregation (KL {chute_sg['kl_mean']:.2f}); it overshoots too, more for the larger sizes, while the DEM's "
+        f"mean height hardly depends on size and only its spread narrows (std {spread[0]:.2f} → {spread[-1]:.2f} of the gap).",
+        "",
+        "**What this does not show.** A fit to histograms fixes the ratio of drift to diffusivity. The cells' "
+        "diffusivities came from the plateau of the velocity autocorrelation, an upper bound (the running integral "
+        "still falls at 1 s); this run's from the mean-squared displacement "
+        f"(MSD/2t changes by a factor {min(flat):.2f}–{max(flat):.2f} from 0.08 to 0.2 s). If the cells' τ is X times "
+        f"too large, so are their B and 1/c; the chute's B, {ratio:.0f}× below the cells', comes closest. The run shows that the cells' magnitudes do not carry over with this run's measured D; it does not "
+        "tell whether the laws or the cells' D are at fault, and one seed with one track per size is a first look. "
+        "Here K and γ̇ grow upwards and p downwards (`campaign_reduce.py`), so the direction does not "
+        "discriminate between the laws either.",
+    ]
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("run", help="a finished gravity Couette run under validation/dem/runs/campaign, e.g. b_seed1")
+    args = parser.parse_args(argv)
+    start = time.perf_counter()
+    cell = json.loads((RUNS / args.run / "state.json").read_text(encoding="utf-8"))["cell"]
+    if cell["geometry"] != COUETTE:
+        raise SystemExit(f"{args.run} is a {cell['geometry']!r} run; this script predicts the gravity Couette cell")
+    data = np.load(collect(RUNS / args.run))
+    fits = json.loads(FITS.read_text(encoding="utf-8"))["fitted_coefficients"]
+    profile = profiles(data, cell)
+    field = column(profile, cell["length"])
+    edges = profile["z_edges"]
+    gap = float(np.nanmean(data["gap"][data["times"] > TRANSIENT]))
+    late = data["times"] > TRANSIENT
+    times = data["times"][late]
+    rng = np.random.default_rng(1)
+    pressure = field.kinetic_pressure[0]
+    sizes = []
+    for k, ratio in enumerate(data["intruder_ratios"]):
+        heights = data["intruder_positions"][late, k, 1]
+        histogram = np.histogram(np.clip(heights, edges[0], edges[-1]), edges)[0] / heights.size
+        diffusivity, flatness = measured_diffusivity(heights, float(np.median(np.diff(times))))
+        sampled = float(np.sum(histogram * pressure))
+        sizes.append(
+            {
+                "size_ratio": float(ratio),
+                "mean_height": float(heights.mean() / gap),
+                "mean_height_interval": [v / gap for v in block_bootstrap(heights, times, rng)],
+                "std_height": float(heights.std() / gap),
+                "histogram": histogram,
+                "diffusivity": diffusivity,
+                "msd_flatness": flatness,
+                "tau": diffusivity / sampled,
+            }
+        )
+    rows = []
+    for law, source in (*PREDICTED, ("none", "-")):
+        value = float(fits[law][source]["value"][0]) if law != "none" else math.inf
+        per_size = []
+        for size in sizes:
+            model = None if law == "none" else law_model(law, value, size["tau"], cell["diameter"])
+            # popbal's z = 0 is the bottom wall's surface; the top wall's surface is d/2 above the gap's end
+            radius, top = 0.5 * size["size_ratio"] * cell["diameter"], gap + 0.5 * cell["diameter"]
+            reachable = column(profile, cell["length"], radius, top)
+            if model is None:
+                mass = np.where(reachable.mask[0], np.diff(edges), 0.0)
+                mass, estimate = mass / mass.sum(), 0.0
+            else:
+                mass, estimate = bin_masses(reachable, size["size_ratio"], model, edges)
+            centres = 0.5 * (edges[1:] + edges[:-1])
+            observed = size["histogram"]
+            seen = observed > 0
+            kl = float(np.sum(observed[seen] * np.log(observed[seen] / np.maximum(mass[seen], KL_FLOOR))))
+            mean = float(np.sum(mass * centres) / gap)
+            per_size.append(
+                {"size_ratio": size["size_ratio"], "kl": kl, "mean_height": mean, "l1_error_estimate": estimate, "bin_mass": mass}
+            )
+        misses = [p["mean_height"] - s["mean_height"] for p, s in zip(per_size, sizes)]
+        rows.append(
+            {
+                "law": law,
+                "fitted_on": source,
+                "coefficient": value,
+                "kl_mean": float(np.mean([p["kl"] for p in per_size])),
+                "mean_height_rms_miss": float(np.sqrt(np.mean(np.square(misses)))),
+                "per_size": per_size,
+            }
+        )
+    figure(RESULTS / f"dem_campaign_predict_{args.run}.png", edges / gap, sizes, rows)
+    for row in rows:
+        for p in row["per_size"]:
+            p.pop("bin_mass")
+    elapsed = time.perf_counter() - start
+    record = provenance(__file__)
+    summary = {
+        "run": args.run,
+        "gap_m": gap,
+        "bins": int(edges.size - 1),
+        "sizes": [{k: v for k, v in s.items() if k != "histogram"} for s in sizes],
+        "predictions": rows,
+        "wall_time_s": elapsed,
+        "provenance": record,
+    }
+    write_text_atomic(RESULTS / f"dem_campaign_predict_{args.run}.json", json.dumps(summary, indent=1) + "\n")
+    lines = [
+        f"# Campaign run {args.run}: the laws out of sample",
+        "",
+        f"Written by `python validation/dem/campaign_predict.py {args.run}` in {elapsed:.0f} s (method in its docstring). "
+        f"Single column of {edges.size - 1} bins of the DEM's time-mean profiles; gap {gap * 1e3:.1f} mm; coefficients "
+        f"from `closure_out_of_sample.json`, none fitted here. One seed, one track per size: the DEM intervals "
+        f"(bootstrap over {BLOCK:g} s blocks) are a first look.",
+        "",
+        "Measured diffusivity (vertical MSD, lags 0.08–0.2 s) and the τ it gives with D = τ tr K/2:",
+        "",
+        "| s/s̄ | D (m²/s) | MSD/2t at 0.2 s over that at 0.08 s | τ (ms) | DEM mean height / gap [95 %] | DEM std / gap |",
+        "|---|---|---|---|---|---|",
+        *[
+            f"| {s['size_ratio']:g} | {s['diffusivity']:.3g} | {s['msd_flatness']:.2f} | {s['tau'] * 1e3:.2f} | {s['mean_height']:.3f} "
+            f"[{s['mean_height_interval'][0]:.3f}, {s['mean_height_interval'][1]:.3f}] | {s['std_height']:.3f} |"
+            for s in sizes
+        ],
+        "",
+        "| law | fitted on | coefficient | KL (DEM ‖ model), mean over sizes | mean height RMS miss (of the gap) | "
+        + " | ".join(f"{s['size_ratio']:g}: mean height" for s in sizes)
+        + " |",
+        "|---|---|---|---|---|" + "---|" * len(sizes),
+    ]
+    for row in rows:
+        name = "c" if row["law"].startswith("kinetic") else "B"
+        coefficient = "–" if row["law"] == "none" else f"{name} = {row['coefficient']:.3g}"
+        lines.append(
+            f"| {row['law']} | {row['fitted_on']} | {coefficient} | {row['kl_mean']:.3f} | {row['mean_height_rms_miss']:.3f} | "
+            + " | ".join(f"{p['mean_height']:.3f}" for p in row["per_size"])
+            + " |"
+        )
+    best = min(rows, key=lambda r: r["kl_mean"])
+    lines += [
+        "",
+        f"![DEM heights against the predictions](dem_campaign_predict_{args.run}.png)",
+        "",
+        f"Lowest KL: {best['law']} fitted on {best['fitted_on']} ({best['kl_mean']:.3f}; no segregation "
+        f"{rows[-1]['kl_mean']:.3f}). L1 change of the densities between the 4× and 8× columns (their error "
+        "estimate): at most "
+        f"{max(p['l1_error_estimate'] for r in rows for p in r['per_size']):.2g}.",
+    ]
+    lines += ["", *reading(rows, sizes)]
+    write_text_atomic(RESULTS / f"dem_campaign_predict_{args.run}.md", with_provenance_line("\n".join(lines) + "\n", record))
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
