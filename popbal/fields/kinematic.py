@@ -65,6 +65,19 @@ class KinematicField:
         flow uniform along x and periodic in it (a Couette cell, a steady chute, a
         periodic DEM box) is a single column, whose x-faces are walls: it carries no
         ū_x, so its shear rate must be passed this way. Ignored outside the mask.
+
+    Examples
+    --------
+    A column at rest 0.1 m deep, with uniform kinetic stress and a measured shear rate:
+
+    >>> from popbal.fields.grid import RectilinearGrid
+    >>> grid = RectilinearGrid(np.array([0.0, 0.2]), np.linspace(0.0, 0.1, 41))
+    >>> K = np.full(grid.shape, 1e-3)
+    >>> column = KinematicField.from_stream_function(
+    ...     grid, np.zeros((2, 41)), K, np.zeros_like(K), K, measured_shear_rate=np.full(grid.shape, 20.0)
+    ... )
+    >>> float(column.shear_rate.max()), float(np.abs(column.ux_face).max())
+    (20.0, 0.0)
     """
 
     def __init__(
