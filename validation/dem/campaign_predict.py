@@ -1,31 +1,36 @@
 """Out-of-sample predictions of a campaign run: each law, with the coefficients fitted on other geometries.
 
-The gravity Couette cell (geometry b) is uniform along x and periodic in it, so popbal models it as a
-single column of the run's 1-s̄ bins (``popbal.KinematicField`` with the DEM's own kinetic stress,
-solid fraction and ``measured_shear_rate`` |dū/dz|). The laws and their coefficients are those fitted
+Both campaign cells are uniform along x and periodic in it, so popbal models each as a single column
+of the run's 1-s̄ bins (``popbal.KinematicField`` with the DEM's own kinetic stress, solid fraction
+and ``measured_shear_rate`` |dū/dz|). The gravity-free cell is periodic in z as well; its column has
+walls at z = 0 and H instead. In 1D the periodic steady state carries a constant flux J, which is zero
+when the drift over D integrates to zero over a period, as it does for a drift along ∇ of a periodic
+profile; the zero-flux state of the walled column is then the periodic one. The laws and their coefficients are those fitted
 on the disk-belt cell, GT2 and the chute by ``validation/dem/out_of_sample.py``
 (``validation/results/closure_out_of_sample.json``); nothing here is fitted to this run. The diffusivity
 is the run's own, measured and not a law under test: each size's vertical D from the mean-squared
-displacement of its track (lags 0.08–0.2 s, where MSD/2t is flat), as ``D = τ tr K / 2`` with one τ
+displacement of its track (:data:`MSD_LAGS`), as ``D = τ tr K / 2`` with one τ
 per size (``KineticStressDiffusivity(size_exponent=0)``, τ = D / ⟨tr K/2⟩ over the heights the
 intruder visits), so D follows K up the layer.
 
-An intruder's centre stays a radius away from the walls, so each size's column leaves out the bins whose
+An intruder's centre stays a radius away from the Couette cell's walls, so each size's column leaves out the bins whose
 centre is closer than that to the bottom of the bed or the top wall. Each prediction is popbal's steady
 density of one intruder on the column refined 8× in z (the bins'
 profiles interpolated by ``reconstructed_field``; ``resolution="field"``, the corrected scheme), with the
 L1 difference from the 4× column as its error estimate. The adaptive solver is not used: it would also
 split the column along x, whose faces are walls, not the periodic boundary the DEM has, and the
 kinetic stress's ∂K_xz/∂z would then press the density onto one of them. It is compared with the DEM
-track's height histogram on the run's bins (KL, DEM ‖ model) and its mean height (fraction of the gap;
-DEM intervals: bootstrap over 30 s blocks).
+track's height histogram on the run's bins (KL, DEM ‖ model) and a statistic of its heights (the
+mean height as a fraction of the gap in the Couette cell; the share of time in the high-shear half,
+``|cos 2πz/H| > 1/√2``, in the gravity-free cell); DEM intervals: bootstrap over 30 s blocks. In the
+gravity-free cell the gravity laws (shear–gravity, TAG) predict no segregation: the ``none`` row.
 
 Not predicted: TAG's laws with the chute's B. Their rate ``B g γ̇ s̄² F / (C g s̄ + p/ρ)`` needs the
 contact pressure, which here is mostly the top wall's load (10 N/m, p/ρ ≈ 3.6 m²/s² against the
 layer's weight ≈ 1.6); popbal's lithostatic pressure starts from zero at the top of the bed, so it would
 overstate the rate. Fitted on the cells, TAG's B is 0: no segregation, the ``none`` row.
 
-Run: ``python validation/dem/campaign_predict.py b_seed1`` (about a minute).
+Run: ``python validation/dem/campaign_predict.py b_seed1`` (or ``a_seed1``; seconds).
 """
 
 from __future__ import annotations
@@ -36,6 +41,8 @@ import math
 import sys
 import time
 import warnings
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -47,7 +54,7 @@ from provenance import provenance, with_provenance_line  # noqa: E402
 
 import popbal  # noqa: E402
 from popbal.closures import KineticStressDiffusivity, KineticStressSegregation, ShearGravitySegregation  # noqa: E402
-from popbal.dem.shear import COUETTE  # noqa: E402
+from popbal.dem.shear import COUETTE, KOLMOGOROV  # noqa: E402
 from popbal.dem.shear_run import collect  # noqa: E402
 from popbal.fields.grid import RectilinearGrid  # noqa: E402
 from popbal.fields.reconstruction import reconstructed_field, subdivide_edges  # noqa: E402
@@ -55,8 +62,9 @@ from popbal.io.atomic import write_text_atomic  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
 FITS = RESULTS / "closure_out_of_sample.json"
-#: Lags of the mean-squared displacement over which D is read, in frames (0.04 s each).
-MSD_LAGS = (2, 3, 4, 5)
+#: Lags of the mean-squared displacement over which D is read, in frames (0.04 s each): 0.08–0.2 s in
+#: the Couette cell, where MSD/2t is flat there; 0.4–1 s in the gravity-free cell, where it still grows at 0.2 s.
+MSD_LAGS = {COUETTE: (2, 3, 4, 5), KOLMOGOROV: (10, 15, 20, 25)}
 #: Refinements in z of the column (coarse, fine): the fine one is the answer, their difference its error.
 REFINEMENTS = (4, 8)
 #: The laws predicted, with the geometry each coefficient was fitted on.
@@ -68,15 +76,48 @@ PREDICTED = (
     ("shear_gravity", "GT2 cell"),
     ("shear_gravity", "chute"),
 )
+#: The laws predicted in the gravity-free cell: without gravity the gravity laws (shear–gravity, TAG)
+#: predict no segregation, the ``none`` row.
+PREDICTED_GRAVITY_FREE = (
+    ("kinetic_stress_towards_higher", "disk-belt cell"),
+    ("kinetic_stress_towards_higher", "GT2 cell"),
+    ("kinetic_stress_towards_lower", "chute"),
+)
 #: Floor of a predicted bin probability in the KL divergence.
 KL_FLOOR = 1e-12
+
+
+@dataclass(frozen=True)
+class Geometry:
+    """What is predicted and compared in one campaign geometry.
+
+    ``statistic`` maps heights (m) and the cell height or gap (m) to the per-position quantity whose
+    mean is compared: the height as a fraction of the gap (Couette), or whether the position lies in
+    the high-shear half of the Kolmogorov cell, ``|cos 2πz/H| > 1/√2`` (gravity-free).
+    """
+
+    laws: tuple[tuple[str, str], ...]
+    statistic_name: str
+    statistic: Callable[[np.ndarray, float], np.ndarray]
+    walls: bool
+
+
+GEOMETRIES = {
+    COUETTE: Geometry(PREDICTED, "mean height / gap", lambda z, h: z / h, True),
+    KOLMOGOROV: Geometry(
+        PREDICTED_GRAVITY_FREE,
+        "time in the high-shear half (0.5: none)",
+        lambda z, h: (np.abs(np.cos(2 * np.pi * z / h)) > np.sqrt(0.5)).astype(float),
+        False,
+    ),
+}
 
 
 def profiles(data: np.lib.npyio.NpzFile, cell: dict) -> dict[str, np.ndarray]:
     """Time-mean bin profiles over the filled bins (more than half the fullest bin's grains)."""
     late = data["times"] > TRANSIENT
     count = np.nanmean(data["bin_count"][late], axis=0)
-    filled = np.flatnonzero(count > 0.5 * count.max())
+    filled = np.flatnonzero(count > 0.5 * count.max())  # every bin of the periodic gravity-free cell
     bins = np.arange(filled[0], filled[-1] + 1)
     with warnings.catch_warnings():  # bins above the layer are empty in every frame
         warnings.simplefilter("ignore", RuntimeWarning)
@@ -118,12 +159,12 @@ def column(profile: dict[str, np.ndarray], length: float, radius: float = 0.0, t
     )
 
 
-def measured_diffusivity(heights: np.ndarray, interval: float) -> tuple[float, float]:
-    """Vertical D of one track, m²/s: the mean of MSD / (2 t) over :data:`MSD_LAGS` frames of ``interval`` s.
+def measured_diffusivity(heights: np.ndarray, interval: float, lags: tuple[int, ...]) -> tuple[float, float]:
+    """Vertical D of one track, m²/s: the mean of MSD / (2 t) over ``lags`` frames of ``interval`` s.
 
     Also returns the ratio of MSD / (2 t) at the longest of those lags to that at the shortest (1: flat).
     """
-    values = [np.mean((heights[lag:] - heights[:-lag]) ** 2) / (2 * lag * interval) for lag in MSD_LAGS]
+    values = [np.mean((heights[lag:] - heights[:-lag]) ** 2) / (2 * lag * interval) for lag in lags]
     return float(np.mean(values)), float(values[-1] / values[0])
 
 
@@ -182,10 +223,10 @@ def figure(path: Path, edges: np.ndarray, sizes: list[dict], rows: list[dict]) -
 def reading(rows: list[dict], sizes: list[dict]) -> list[str]:
     """What the table supports and what it does not, with its numbers."""
     cells = [r for r in rows if r["fitted_on"] in ("disk-belt cell", "GT2 cell")]
-    cell_heights = [p["mean_height"] for r in cells for p in r["per_size"]]
+    cell_heights = [p["statistic"] for r in cells for p in r["per_size"]]
     none = rows[-1]
     chute_sg = next(r for r in rows if r["law"] == "shear_gravity" and r["fitted_on"] == "chute")
-    dem = [s["mean_height"] for s in sizes]
+    dem = [s["statistic"] for s in sizes]
     spread = [s["std_height"] for s in sizes]
     flat = [s["msd_flatness"] for s in sizes]
     cell_b = [r["coefficient"] for r in cells if r["law"] == "shear_gravity"]
@@ -212,33 +253,36 @@ def reading(rows: list[dict], sizes: list[dict]) -> list[str]:
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("run", help="a finished gravity Couette run under validation/dem/runs/campaign, e.g. b_seed1")
+    parser.add_argument("run", help="a campaign run under validation/dem/runs/campaign, e.g. b_seed1")
     args = parser.parse_args(argv)
     start = time.perf_counter()
     cell = json.loads((RUNS / args.run / "state.json").read_text(encoding="utf-8"))["cell"]
-    if cell["geometry"] != COUETTE:
-        raise SystemExit(f"{args.run} is a {cell['geometry']!r} run; this script predicts the gravity Couette cell")
+    geometry = GEOMETRIES[cell["geometry"]]
     data = np.load(collect(RUNS / args.run))
     fits = json.loads(FITS.read_text(encoding="utf-8"))["fitted_coefficients"]
     profile = profiles(data, cell)
     field = column(profile, cell["length"])
     edges = profile["z_edges"]
-    gap = float(np.nanmean(data["gap"][data["times"] > TRANSIENT]))
     late = data["times"] > TRANSIENT
+    # the Couette cell's gap between the walls' surfaces, or the height of the periodic cell
+    gap = float(np.nanmean(data["gap"][late])) if geometry.walls else float(edges[-1] - edges[0])
     times = data["times"][late]
     rng = np.random.default_rng(1)
     pressure = field.kinetic_pressure[0]
     sizes = []
     for k, ratio in enumerate(data["intruder_ratios"]):
-        heights = data["intruder_positions"][late, k, 1]
+        unwrapped = data["intruder_positions"][late, k, 1]
+        heights = unwrapped if geometry.walls else np.mod(unwrapped - edges[0], gap) + edges[0]
         histogram = np.histogram(np.clip(heights, edges[0], edges[-1]), edges)[0] / heights.size
-        diffusivity, flatness = measured_diffusivity(heights, float(np.median(np.diff(times))))
+        interval = float(np.median(np.diff(times)))
+        diffusivity, flatness = measured_diffusivity(unwrapped, interval, MSD_LAGS[cell["geometry"]])
         sampled = float(np.sum(histogram * pressure))
+        statistic = geometry.statistic(heights, gap)
         sizes.append(
             {
                 "size_ratio": float(ratio),
-                "mean_height": float(heights.mean() / gap),
-                "mean_height_interval": [v / gap for v in block_bootstrap(heights, times, rng)],
+                "statistic": float(statistic.mean()),
+                "statistic_interval": list(block_bootstrap(statistic, times, rng)),
                 "std_height": float(heights.std() / gap),
                 "histogram": histogram,
                 "diffusivity": diffusivity,
@@ -247,13 +291,13 @@ def main(argv: list[str] | None = None) -> None:
             }
         )
     rows = []
-    for law, source in (*PREDICTED, ("none", "-")):
+    for law, source in (*geometry.laws, ("none", "-")):
         value = float(fits[law][source]["value"][0]) if law != "none" else math.inf
         per_size = []
         for size in sizes:
             model = None if law == "none" else law_model(law, value, size["tau"], cell["diameter"])
             # popbal's z = 0 is the bottom wall's surface; the top wall's surface is d/2 above the gap's end
-            radius, top = 0.5 * size["size_ratio"] * cell["diameter"], gap + 0.5 * cell["diameter"]
+            radius, top = (0.5 * size["size_ratio"] * cell["diameter"], gap + 0.5 * cell["diameter"]) if geometry.walls else (0.0, math.inf)
             reachable = column(profile, cell["length"], radius, top)
             if model is None:
                 mass = np.where(reachable.mask[0], np.diff(edges), 0.0)
@@ -264,18 +308,18 @@ def main(argv: list[str] | None = None) -> None:
             observed = size["histogram"]
             seen = observed > 0
             kl = float(np.sum(observed[seen] * np.log(observed[seen] / np.maximum(mass[seen], KL_FLOOR))))
-            mean = float(np.sum(mass * centres) / gap)
+            mean = float(np.sum(mass * geometry.statistic(centres, gap)))
             per_size.append(
-                {"size_ratio": size["size_ratio"], "kl": kl, "mean_height": mean, "l1_error_estimate": estimate, "bin_mass": mass}
+                {"size_ratio": size["size_ratio"], "kl": kl, "statistic": mean, "l1_error_estimate": estimate, "bin_mass": mass}
             )
-        misses = [p["mean_height"] - s["mean_height"] for p, s in zip(per_size, sizes)]
+        misses = [p["statistic"] - s["statistic"] for p, s in zip(per_size, sizes)]
         rows.append(
             {
                 "law": law,
                 "fitted_on": source,
                 "coefficient": value,
                 "kl_mean": float(np.mean([p["kl"] for p in per_size])),
-                "mean_height_rms_miss": float(np.sqrt(np.mean(np.square(misses)))),
+                "statistic_rms_miss": float(np.sqrt(np.mean(np.square(misses)))),
                 "per_size": per_size,
             }
         )
@@ -285,9 +329,11 @@ def main(argv: list[str] | None = None) -> None:
             p.pop("bin_mass")
     elapsed = time.perf_counter() - start
     record = provenance(__file__)
+    lags = [lag * interval for lag in MSD_LAGS[cell["geometry"]]]
     summary = {
         "run": args.run,
-        "gap_m": gap,
+        "statistic": geometry.statistic_name,
+        "gap_or_height_m": gap,
         "bins": int(edges.size - 1),
         "sizes": [{k: v for k, v in s.items() if k != "histogram"} for s in sizes],
         "predictions": rows,
@@ -299,22 +345,23 @@ def main(argv: list[str] | None = None) -> None:
         f"# Campaign run {args.run}: the laws out of sample",
         "",
         f"Written by `python validation/dem/campaign_predict.py {args.run}` in {elapsed:.0f} s (method in its docstring). "
-        f"Single column of {edges.size - 1} bins of the DEM's time-mean profiles; gap {gap * 1e3:.1f} mm; coefficients "
+        f"Single column of {edges.size - 1} bins of the DEM's time-mean profiles; "
+        f"{'gap' if geometry.walls else 'height'} {gap * 1e3:.1f} mm; coefficients "
         f"from `closure_out_of_sample.json`, none fitted here. One seed, one track per size: the DEM intervals "
         f"(bootstrap over {BLOCK:g} s blocks) are a first look.",
         "",
-        "Measured diffusivity (vertical MSD, lags 0.08–0.2 s) and the τ it gives with D = τ tr K/2:",
+        f"Measured diffusivity (vertical MSD, lags {lags[0]:.2f}–{lags[-1]:.2f} s) and the τ it gives with D = τ tr K/2:",
         "",
-        "| s/s̄ | D (m²/s) | MSD/2t at 0.2 s over that at 0.08 s | τ (ms) | DEM mean height / gap [95 %] | DEM std / gap |",
+        f"| s/s̄ | D (m²/s) | MSD/2t at {lags[-1]:.2f} s over that at {lags[0]:.2f} s | τ (ms) | DEM: {geometry.statistic_name} [95 %] | DEM std of the height |",
         "|---|---|---|---|---|---|",
         *[
-            f"| {s['size_ratio']:g} | {s['diffusivity']:.3g} | {s['msd_flatness']:.2f} | {s['tau'] * 1e3:.2f} | {s['mean_height']:.3f} "
-            f"[{s['mean_height_interval'][0]:.3f}, {s['mean_height_interval'][1]:.3f}] | {s['std_height']:.3f} |"
+            f"| {s['size_ratio']:g} | {s['diffusivity']:.3g} | {s['msd_flatness']:.2f} | {s['tau'] * 1e3:.2f} | {s['statistic']:.3f} "
+            f"[{s['statistic_interval'][0]:.3f}, {s['statistic_interval'][1]:.3f}] | {s['std_height']:.3f} |"
             for s in sizes
         ],
         "",
-        "| law | fitted on | coefficient | KL (DEM ‖ model), mean over sizes | mean height RMS miss (of the gap) | "
-        + " | ".join(f"{s['size_ratio']:g}: mean height" for s in sizes)
+        f"| law | fitted on | coefficient | KL (DEM ‖ model), mean over sizes | RMS miss of the {geometry.statistic_name.split(' (')[0]} | "
+        + " | ".join(f"{s['size_ratio']:g}" for s in sizes)
         + " |",
         "|---|---|---|---|---|" + "---|" * len(sizes),
     ]
@@ -322,8 +369,8 @@ def main(argv: list[str] | None = None) -> None:
         name = "c" if row["law"].startswith("kinetic") else "B"
         coefficient = "–" if row["law"] == "none" else f"{name} = {row['coefficient']:.3g}"
         lines.append(
-            f"| {row['law']} | {row['fitted_on']} | {coefficient} | {row['kl_mean']:.3f} | {row['mean_height_rms_miss']:.3f} | "
-            + " | ".join(f"{p['mean_height']:.3f}" for p in row["per_size"])
+            f"| {row['law']} | {row['fitted_on']} | {coefficient} | {row['kl_mean']:.3f} | {row['statistic_rms_miss']:.3f} | "
+            + " | ".join(f"{p['statistic']:.3f}" for p in row["per_size"])
             + " |"
         )
     best = min(rows, key=lambda r: r["kl_mean"])
@@ -336,7 +383,8 @@ def main(argv: list[str] | None = None) -> None:
         "estimate): at most "
         f"{max(p['l1_error_estimate'] for r in rows for p in r['per_size']):.2g}.",
     ]
-    lines += ["", *reading(rows, sizes)]
+    if geometry.walls:
+        lines += ["", *reading(rows, sizes)]
     write_text_atomic(RESULTS / f"dem_campaign_predict_{args.run}.md", with_provenance_line("\n".join(lines) + "\n", record))
     print("\n".join(lines))
 
