@@ -60,7 +60,7 @@ class KinematicField:
         ρ̄ / ρ_grain. A DEM average sets it; PIV users may pass one. Needed by
         :class:`~popbal.closures.DensityWeightedSegregation`. Ignored outside the mask.
     measured_shear_rate : ndarray, shape (nx, nz), optional
-        Shear rate |γ̇| measured with the kinematics, 1/s, ≥ 0. Where given it is the
+        Shear rate (the magnitude of γ̇) measured with the kinematics, 1/s, ≥ 0. Where given it is the
         field's :attr:`shear_rate` in place of the derivative of the face velocities. A
         flow uniform along x and periodic in it (a Couette cell, a steady chute, a
         periodic DEM box) is a single column, whose x-faces are walls: it carries no
@@ -151,7 +151,7 @@ class KinematicField:
         solid_fraction : array_like, shape (nx, nz), optional
             Fraction of each cell covered by grains, in (0, 1] in active cells.
         measured_shear_rate : array_like, shape (nx, nz), optional
-            Measured |γ̇|, 1/s (see :class:`KinematicField`).
+            Measured shear rate, 1/s (see :class:`KinematicField`).
 
         Returns
         -------
@@ -213,7 +213,7 @@ class KinematicField:
         solid_fraction : array_like, shape (nx, nz), optional
             Fraction of each cell covered by grains, in (0, 1] in active cells.
         measured_shear_rate : array_like, shape (nx, nz), optional
-            Measured |γ̇|, 1/s (see :class:`KinematicField`).
+            Measured shear rate, 1/s (see :class:`KinematicField`).
         """
         nx, nz = grid.shape
         psi = np.asarray(stream_function, dtype=float)
