@@ -39,6 +39,8 @@ RESULTS = Path(__file__).resolve().parents[1] / "results"
 #: Seconds of flow discarded as the start-up transient, and the bootstrap block length, s.
 TRANSIENT, BLOCK = 10.0, 30.0
 REPLICATES = 2000
+#: Correlation of two driver profiles above which they are called collinear (|r|).
+COLLINEAR = 0.9
 
 
 def block_bootstrap(values: np.ndarray, times: np.ndarray, rng: np.random.Generator) -> tuple[float, float]:
@@ -156,9 +158,10 @@ def main(argv: list[str] | None = None) -> None:
         f"{times[late].size} frames over {times[late][-1] - times[late][0]:.0f} s of flow after a {TRANSIENT:g} s transient; "
         f"one intruder of each size, so each row is one track; intervals: bootstrap over {BLOCK:g} s blocks ({REPLICATES} replicates).",
         "",
-        f"Bulk: ū_x amplitude {np.nanmax(np.abs(u)):.3f} m/s; kinetic pressure {pressure.min():.3f}–{pressure.max():.3f} m²/s² "
-        f"(mean {pressure.mean():.3f}); |dū/dz| {shear.min():.2f}–{shear.max():.2f} 1/s; "
-        f"correlation of the kinetic-pressure and shear-rate profiles {correlation:+.2f} (not collinear); "
+        f"Bulk: ū_x amplitude {np.nanmax(np.abs(u)):.3f} m/s; kinetic pressure {pressure.min():.3g}–{pressure.max():.3g} m²/s² "
+        f"(mean {pressure.mean():.3g}); |dū/dz| {shear.min():.2f}–{shear.max():.2f} 1/s; "
+        f"correlation of the kinetic-pressure and shear-rate profiles {correlation:+.2f} "
+        f"({'collinear: this run cannot tell the two drivers apart' if abs(correlation) > COLLINEAR else 'not collinear'}); "
         f"mean ψ6 {float(np.nanmean(data['psi6'][late])):.2f}.",
         "",
         "| s/s̄ | time in the high-shear half [95 %] (0.5: none) | kinetic pressure sampled / bulk mean [95 %] (1: none) |",
