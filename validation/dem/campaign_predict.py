@@ -251,6 +251,33 @@ def reading(rows: list[dict], sizes: list[dict]) -> list[str]:
     ]
 
 
+def reading_gravity_free(rows: list[dict], sizes: list[dict], correlation: float) -> list[str]:
+    """What the gravity-free table supports and what it does not, with its numbers."""
+    dem = [s["statistic"] for s in sizes]
+    low = [s["statistic_interval"][0] for s in sizes]
+    none = rows[-1]
+    higher = [r for r in rows if r["law"] == "kinetic_stress_towards_higher"]
+    best = min(higher, key=lambda r: r["kl_mean"])
+    predicted = [p["statistic"] for p in best["per_size"]]
+    return [
+        f"**Reading.** Without gravity the intruders {'segregate' if min(low) > 0.5 else 'do not all segregate detectably'}: "
+        "they spend"
+        f"  {min(dem):.2f}–{max(dem):.2f} of their time "
+        f"in the high-shear half (0.5 without segregation; the lower ends of the intervals {min(low):.2f}–{max(low):.2f}). "
+        "The gravity laws (shear–gravity, TAG) predict none here"
+        + (", so a law with gravity as its only driver is contradicted by this run. " if min(low) > 0.5 else ". ")
+        + "The kinetic-stress law towards higher K, with the coefficient fitted on the "
+        f"{best['fitted_on']} (c = {best['coefficient']:.3g} 1/s), points the same way and predicts "
+        f"{min(predicted):.2f}–{max(predicted):.2f} (KL {best['kl_mean']:.2f} against no segregation's {none['kl_mean']:.2f}); "
+        "towards lower K (the chute's fit) it points the wrong way.",
+        "",
+        "**What this does not show.** The kinetic pressure and the shear rate of this cell's profile correlate "
+        f"at r = {correlation:+.2f}: they are {'collinear' if abs(correlation) > 0.9 else 'not collinear'}, so this run "
+        "cannot tell a law towards higher K from one towards higher shear rate; only gravity is separated. One seed and "
+        "one track per size: a first look.",
+    ]
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("run", help="a campaign run under validation/dem/runs/campaign, e.g. b_seed1")
@@ -385,6 +412,9 @@ def main(argv: list[str] | None = None) -> None:
     ]
     if geometry.walls:
         lines += ["", *reading(rows, sizes)]
+    else:
+        correlation = float(np.corrcoef(field.kinetic_pressure[0], field.shear_rate[0])[0, 1])
+        lines += ["", *reading_gravity_free(rows, sizes, correlation)]
     write_text_atomic(RESULTS / f"dem_campaign_predict_{args.run}.md", with_provenance_line("\n".join(lines) + "\n", record))
     print("\n".join(lines))
 
