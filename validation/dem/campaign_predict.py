@@ -261,8 +261,8 @@ def reading_gravity_free(rows: list[dict], sizes: list[dict], correlation: float
     predicted = [p["statistic"] for p in best["per_size"]]
     return [
         f"**Reading.** Without gravity the intruders {'segregate' if min(low) > 0.5 else 'do not all segregate detectably'}: "
-        "they spend"
-        f"  {min(dem):.2f}–{max(dem):.2f} of their time "
+        "they spend "
+        f"{min(dem):.2f}–{max(dem):.2f} of their time "
         f"in the high-shear half (0.5 without segregation; the lower ends of the intervals {min(low):.2f}–{max(low):.2f}). "
         "The gravity laws (shear–gravity, TAG) predict none here"
         + (", so a law with gravity as its only driver is contradicted by this run. " if min(low) > 0.5 else ". ")
