@@ -25,6 +25,7 @@ SECTIONS = [
     ("operator", "The finite-volume operator"),
     ("lagrangian", "Markers and FTLE"),
     ("mixture", "Mixtures"),
+    ("numerics", "Results and solve diagnostics"),
     ("piv", "PIV input"),
     ("dem", "The DEM engine"),
     ("fitting", "Fitting a law to data"),
@@ -36,6 +37,19 @@ SECTIONS = [
 EXTRA = [
     ("Sums of segregation terms", "popbal.closures", ["SegregationSum"]),  # skipped once popbal exports it
     ("Synthetic PIV files", "popbal.piv.synthetic", ["write_synthetic_piv", "SyntheticPIV"]),
+    (
+        "Exact solutions for verification",
+        "popbal.verification",
+        [
+            "column_field",
+            "rotating_cell_field",
+            "rotating_cell_pressure",
+            "power_law_exponent",
+            "power_law_density",
+            "exact_intruder_density",
+            "observed_order",
+        ],
+    ),
 ]
 
 

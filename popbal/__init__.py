@@ -57,9 +57,9 @@ from popbal.mixture import (
     size_classes,
     steady_mixture,
 )
+from popbal.numerics.results import SegregationResult, SolveInfo
 from popbal.operator import IntruderTransport
 from popbal.piv import ImageTransform, PIVFormatError, PIVReport
-from popbal.results import SegregationResult, SolveInfo, write_results
 from popbal.solvers import (
     AccuracyNotReached,
     ErrorEstimate,
@@ -80,7 +80,6 @@ except PackageNotFoundError:  # running from a source tree that is not installed
 __all__ = [
     "SegregationResult",
     "SolveInfo",
-    "write_results",
     "BuoyancySegregation",
     "SegregationSum",
     "ShearRateDiffusivity",

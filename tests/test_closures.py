@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from analytic import column_field
 
 from popbal import (
     HarmonicScaling,
@@ -16,6 +15,7 @@ from popbal import (
     segregation_velocity,
     steady_intruder,
 )
+from popbal.verification import column_field
 
 
 def test_harmonic_scaling_and_velocity_sign() -> None:

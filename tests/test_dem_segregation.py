@@ -133,25 +133,3 @@ def test_size_factors_and_bad_input():
         centred_velocities([np.zeros((10, 2))], INTERVAL, 1)
     with pytest.raises(ValueError, match="blocks have data"):
         fit_through_origin(np.zeros((3, 2)), [np.ones((3, 2))], np.zeros(3))
-
-
-def test_parabola_minimum_of_the_histogram_fit_bootstrap():
-    """validation/dem/c_two_ways.py: the replicates' c from the parabola through the grid, and its ends."""
-    import importlib.util
-    from pathlib import Path
-
-    path = Path(__file__).resolve().parents[1] / "validation" / "dem" / "c_two_ways.py"
-    spec = importlib.util.spec_from_file_location("c_two_ways", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    log_c = np.log(np.geomspace(0.3, 3000.0, 81))
-    c, at_end = module.parabola_minimum(log_c, (log_c - np.log(5.2)) ** 2)
-    assert not at_end and c == pytest.approx(5.2, rel=1e-9)  # exact for a quadratic in log c
-    c, at_end = module.parabola_minimum(log_c, -log_c)  # still falling at the top: no segregation is best
-    assert at_end and c == pytest.approx(3000.0)
-    misfit = (log_c - np.log(5.2)) ** 2
-    j = int(np.argmin(misfit))
-    misfit[j + 1] = np.inf  # a failed solve next to the minimum: no parabola, flagged
-    c, at_end = module.parabola_minimum(log_c, misfit)
-    assert at_end and c == pytest.approx(np.exp(log_c[j]))
-    assert module.inverse_interval([-0.1, 0.2]) is None and module.inverse_interval([0.1, 0.2]) == pytest.approx([5.0, 10.0])

@@ -211,3 +211,27 @@ def test_a_point_that_cannot_be_resolved_does_not_end_the_fit() -> None:
     assert fit.c == pytest.approx(20.0, rel=1e-3) and fit.to_dict()["unresolved"] == fit.unresolved
     with pytest.raises(popbal.AccuracyNotReached, match="could not resolve its model near the optimum"):
         popbal.fit_drag_rate(field, 4.9, observed, c_bounds=(0.001, 0.01), n_grid=3, **options)
+
+
+def test_the_shared_refinements_of_the_searches() -> None:
+    """popbal.fitting.search's bounded Brent and Nelder–Mead (used by fit_drag_rate and popbal.fitting.descending_scan)."""
+    from popbal.fitting.search import bounded_brent, nelder_mead, unsolved_as_infinite
+
+    x, value = bounded_brent(lambda t: (t - 0.3) ** 2 + 1.0, -1.0, 1.0, 1e-6)
+    assert x == pytest.approx(0.3, abs=1e-5) and value == pytest.approx(1.0)
+    x, value = bounded_brent(lambda t: t, 0.5, 1.0, 1e-6)  # the minimum on the bracket's end
+    assert x == pytest.approx(0.5, abs=1e-4)
+    start = np.array([0.0, 0.0])
+    simplex = np.array([start, start + [0.5, 0.0], start + [0.0, 0.5]])
+
+    def bowl(t: np.ndarray) -> float:
+        return float((t[0] - 0.4) ** 2 + 2 * (t[1] + 0.2) ** 2)
+
+    found, value, evaluations = nelder_mead(bowl, simplex, [(-1.0, 1.0), (-1.0, 1.0)], 1e-6, 1e-12)
+    np.testing.assert_allclose(found, [0.4, -0.2], atol=1e-4)
+    assert value == pytest.approx(0.0, abs=1e-8) and evaluations > 3
+    bounded, _, _ = nelder_mead(bowl, simplex, [(-1.0, 0.1), (-1.0, 1.0)], 1e-6, 1e-12)
+    assert bounded[0] == pytest.approx(0.1, abs=1e-4)  # held inside the bounds
+    _, _, few = nelder_mead(bowl, simplex, [(-1.0, 1.0), (-1.0, 1.0)], 1e-12, 1e-15, maxfev=10)
+    assert few <= 12
+    assert unsolved_as_infinite(np.array([1.0, np.nan, np.inf])).tolist() == [1.0, np.inf, np.inf]

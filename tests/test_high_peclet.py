@@ -1,7 +1,7 @@
 """Verification where the numerics are hard: an exact 2D state at cell Péclet number ~10³.
 
 Rotation along the level sets of Φ = ln P at |ū| h / D ≈ 10³, plus a gradient drift
-D∇Φ: ``P ∝ p^n`` exactly (see ``analytic.rotating_cell_field``). Exponential fitting
+D∇Φ: ``P ∝ p^n`` exactly (see :func:`popbal.verification.rotating_cell_field`). Exponential fitting
 alone is first order here and smears the peak; the corrected scheme converges at
 second order and stays non-negative; its error estimate brackets the true error.
 """
@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from analytic import LOWER, observed_order, rotating_cell_field
+from analytic import LOWER
 
 from popbal import steady_intruder
 from popbal.closures import SegregationModel
@@ -18,6 +18,7 @@ from popbal.numerics.accuracy import density_moments
 from popbal.numerics.corrected import corrected_stationary_distribution
 from popbal.operator import CentralDifferencing, IntruderTransport
 from popbal.statistics import l1_distance
+from popbal.verification import observed_order, power_law_density, rotating_cell_field
 
 C, RATIO = 22.0, 0.5  # f = 2: the intruder collects where p is largest, the cell centre
 EXPONENT = 50.0  # P ∝ p^n with n = (f − 1)/(c f τ)
@@ -30,8 +31,7 @@ def field_on(n: int):
 
 
 def exact(field) -> np.ndarray:
-    density = field.kinetic_pressure**EXPONENT
-    return density / field.grid.integrate(density)
+    return power_law_density(field.grid, field.kinetic_pressure, EXPONENT)
 
 
 def cell_peclet(field) -> float:

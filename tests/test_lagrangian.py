@@ -15,11 +15,12 @@ import json
 import numba
 import numpy as np
 import pytest
-from analytic import LOWER, column_field, rotating_cell_field
+from analytic import LOWER
 from scipy import integrate, stats
 
 import popbal
 from popbal.commands import lagrangian as lagrangian_command
+from popbal.io.vtk import read_grid_vtu
 from popbal.lagrangian import (
     MarkerTables,
     bin_probabilities,
@@ -33,6 +34,7 @@ from popbal.lagrangian.interpolation import (
     evaluate_table,
 )
 from popbal.lagrangian.random import stream_normals
+from popbal.verification import column_field, rotating_cell_field
 
 Z_BOUND = 5.5
 
@@ -131,7 +133,7 @@ def test_ziggurat_normals_have_the_normal_tail_and_distribution():
 
 def test_results_do_not_depend_on_threads_chunks_or_marker_count():
     field = popbal.perpetual_avalanche((62, 12))
-    options = dict(t_end=1.0, dt=0.01, scheme="consistent", seed=3, tau=0.01)
+    options = dict(t_end=1.0, dt=0.01, noise_scheme="consistent", seed=3, tau=0.01)
     threads = numba.get_num_threads()
     try:
         numba.set_num_threads(1)
@@ -156,7 +158,7 @@ def test_consistent_markers_reproduce_the_exact_fick_column_steady_state():
         n_markers=20_000,
         t_end=2.0,
         dt=1e-3,
-        scheme="consistent",
+        noise_scheme="consistent",
         seed=11,
         c=c,
         tau=tau,
@@ -179,7 +181,7 @@ def test_consistent_markers_reproduce_the_exact_steady_state_of_a_rotating_cell(
         n_markers=20_000,
         t_end=12.0,
         dt=0.01,
-        scheme="consistent",
+        noise_scheme="consistent",
         seed=13,
         c=c,
         tau=tau,
@@ -195,7 +197,7 @@ def test_consistent_markers_reproduce_the_exact_steady_state_of_a_rotating_cell(
 
 def test_f1_consistent_markers_stay_well_mixed():
     field = popbal.perpetual_avalanche((124, 25))
-    result = lagrangian_intruder(field, 1.0, n_markers=20_000, t_end=3.0, dt=0.01, scheme="consistent", seed=5, tau=0.05)
+    result = lagrangian_intruder(field, 1.0, n_markers=20_000, t_end=3.0, dt=0.01, noise_scheme="consistent", seed=5, tau=0.05)
     x_edges = np.linspace(0, field.grid.x_edges[-1], 9)
     z_edges = np.linspace(0, field.grid.z_edges[-1], 5)
     counts, _, _ = np.histogram2d(result.positions[:, 0], result.positions[:, 1], bins=(x_edges, z_edges))
@@ -205,7 +207,7 @@ def test_f1_consistent_markers_stay_well_mixed():
 def test_f1_paper_markers_drift_to_low_diffusivity_as_the_ito_density_predicts():
     # ito with û = 0: zero flux −(D P)' = 0, so P ∝ 1/D ∝ 1/p: more markers where D is low (the top)
     field = falling_column(pressure_top=0.1)
-    result = lagrangian_intruder(field, 1.0, n_markers=20_000, t_end=1.5, dt=1e-3, scheme="paper", seed=2)
+    result = lagrangian_intruder(field, 1.0, n_markers=20_000, t_end=1.5, dt=1e-3, noise_scheme="paper", seed=2)
     assert result.params.closure == "ito" and result.params.tau == pytest.approx(5e-4)
     counts, edges = column_counts(result, 10)
     exact = profile_probabilities(lambda z: 1.0 / (3.0 - 2.0 * z / 0.01), edges)
@@ -224,7 +226,7 @@ def test_masked_cells_reflect_markers_and_keep_a_tracer_mixed():
     grid = popbal.RectilinearGrid.uniform((20, 10), 0.02, 0.01, mask=mask)
     pressure = np.broadcast_to(1e-2 * (2.0 - grid.z / 0.01), grid.shape).copy()
     field = popbal.KinematicField(grid, np.zeros((21, 10)), np.zeros((20, 11)), pressure, np.zeros(grid.shape), pressure)
-    result = lagrangian_intruder(field, 1.0, n_markers=20_000, t_end=0.5, dt=1e-3, scheme="consistent", seed=9, tau=0.02)
+    result = lagrangian_intruder(field, 1.0, n_markers=20_000, t_end=0.5, dt=1e-3, noise_scheme="consistent", seed=9, tau=0.02)
     density = result.histogram()
     assert np.all(density[~mask] == 0.0)
     counts = (density * grid.cell_area * result.n_markers).reshape(5, 4, 5, 2).sum(axis=(1, 3)).ravel()
@@ -236,7 +238,7 @@ def test_masked_cells_reflect_markers_and_keep_a_tracer_mixed():
 # ---------------------------------------------------------------------------- results and inputs
 def test_histogram_is_normalised_like_steady_intruder():
     field = popbal.perpetual_avalanche((62, 12))
-    result = lagrangian_intruder(field, 3.4, n_markers=2000, t_end=0.5, dt=0.01, scheme="consistent")
+    result = lagrangian_intruder(field, 3.4, n_markers=2000, t_end=0.5, dt=0.01, noise_scheme="consistent")
     assert field.grid.integrate(result.histogram()) == pytest.approx(1.0, abs=1e-12)
     assert result.histogram(n_markers=100).sum() * field.grid.cell_area[0, 0] == pytest.approx(1.0)
     assert result.positions.shape == (2000, 2)
@@ -245,7 +247,7 @@ def test_histogram_is_normalised_like_steady_intruder():
 def test_given_initial_positions_are_used():
     field = popbal.perpetual_avalanche((62, 12))
     start = np.array([[0.1, 0.05], [0.3, 0.02]])
-    result = lagrangian_intruder(field, 3.4, initial=start, t_end=0.1, dt=0.01, scheme="consistent")
+    result = lagrangian_intruder(field, 3.4, initial=start, t_end=0.1, dt=0.01, noise_scheme="consistent")
     assert result.n_markers == 2
     assert np.all(np.abs(result.positions - start) < 0.05)
 
@@ -253,11 +255,11 @@ def test_given_initial_positions_are_used():
 @pytest.mark.parametrize(
     "kwargs, message",
     [
-        (dict(scheme="naive"), "unknown scheme"),
+        (dict(noise_scheme="naive"), "unknown noise_scheme"),
         (dict(n_markers=0), "n_markers"),
         (dict(n_markers=2.5), "n_markers"),
         (dict(dt=0.0), "dt"),
-        (dict(dt=-1.0, scheme="consistent"), "dt"),
+        (dict(dt=-1.0, noise_scheme="consistent"), "dt"),
         (dict(t_end=np.nan), "t_end"),
         (dict(seed=-1), "seed"),
         (dict(dt=0.01, tau=1e-3), "tau = dt/2"),
@@ -298,7 +300,7 @@ def test_command_writes_png_vtu_and_summary(tmp_path):
             "0.5",
             "--ratio",
             "3.4,1.2",
-            "--scheme",
+            "--noise-scheme",
             "consistent",
             "--out",
             str(tmp_path),
@@ -311,9 +313,23 @@ def test_command_writes_png_vtu_and_summary(tmp_path):
     assert (tmp_path / "lagrangian.png").is_file() and (tmp_path / "lagrangian_s3p4.vtu").is_file()
 
 
+def test_a_run_writes_its_histogram_as_intruder_files(tmp_path):
+    field = popbal.perpetual_avalanche((31, 6))
+    run = lagrangian_intruder(field, 2.1, n_markers=300, t_end=0.1, dt=0.01, noise_scheme="consistent", seed=4)
+    summary = run.write(tmp_path, {"configuration": {"command": "test"}})
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["lagrangian.png", "lagrangian_s2p1.vtu", "summary.json"]
+    assert summary == json.loads((tmp_path / "summary.json").read_text())
+    entry = summary["sizes"][0]
+    assert (entry["size_ratio"], entry["n_markers"], entry["n_steps"]) == (2.1, 300, 10)
+    _, _, cells, _ = read_grid_vtu(tmp_path / "lagrangian_s2p1.vtu")
+    np.testing.assert_allclose(cells["density"], run.histogram(), rtol=1e-12, atol=0)
+    with pytest.raises(TypeError, match="LagrangianIntruder runs only"):
+        popbal.LagrangianIntruder.write_runs([], tmp_path)
+
+
 def test_marker_l1_compares_on_whole_cell_bins():
     field = popbal.perpetual_avalanche((62, 12))
-    result = lagrangian_intruder(field, 1.0, n_markers=4000, t_end=0.05, dt=0.01, scheme="consistent")
+    result = lagrangian_intruder(field, 1.0, n_markers=4000, t_end=0.05, dt=0.01, noise_scheme="consistent")
     uniform = np.where(field.mask, 1.0 / field.grid.integrate(np.ones(field.shape)), 0.0)
     probabilities = bin_probabilities(field.grid, uniform, (31, 4))
     assert probabilities.sum() == pytest.approx(1.0)

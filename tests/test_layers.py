@@ -5,15 +5,15 @@ Layers, bottom to top (a module may import its own layer and those below):
 
 0. foundation: exceptions, argument checks, memory guards, thread limits, atomic writes, run metadata and folders;
 1. measurements: the PIV readers and their ensemble (no kinematic field needed);
-2. fields: grids, kinematic fields, their file formats, statistics and figure helpers;
-3. closures: the segregation model;
+2. fields: grids, kinematic fields, file formats (a result's files too), statistics and figure helpers;
+3. closures: the segregation model, and the exact steady states it has on verification fields;
 4. operator: face-flux schemes and the transport operator;
 5. numerics: stationary vectors, sparse LU and Krylov backends, the corrected fixed point,
    Anderson mixing, Richardson estimates, the refresh policy (nothing of intruders or mixtures);
 6. solvers: the intruder entry points (steady on adapted grids, transient, py-pde);
 7. mixture, lagrangian: the population balance of mixtures beside them, markers and FTLE;
 8. fitting, sweep, dem: studies built on the solvers;
-9. outputs: run files, stored states, result writers and renderers;
+9. outputs: run files, stored states and renderers;
 10. interface: the command line and the package's re-exports.
 """
 
@@ -45,6 +45,7 @@ LAYERS: dict[str, int] = {
     "popbal.io.field_files": 2,
     "popbal.piv.synthetic": 2,
     "popbal.closures": 3,
+    "popbal.verification": 3,
     "popbal.operator": 4,
     "popbal.numerics": 5,
     "popbal.solvers": 6,
@@ -55,7 +56,6 @@ LAYERS: dict[str, int] = {
     "popbal.dem": 8,
     "popbal.io.runfile": 9,
     "popbal.io.state_storage": 9,
-    "popbal.io.intruder_outputs": 9,
     "popbal.figure2": 9,
     "popbal.render": 9,
     "popbal.commands": 10,

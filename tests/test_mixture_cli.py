@@ -11,6 +11,7 @@ import popbal.cli
 from popbal.commands import mixture
 from popbal.io import read_grid_vtu
 from popbal.io.vtk import read_vtu_metadata
+from popbal.mixture.correction import PICARD_TOLERANCE
 
 
 def test_mixture_is_a_command_of_popbal(capsys) -> None:
@@ -82,15 +83,17 @@ def test_an_interrupted_steady_run_restarts_from_its_last_state(tmp_path, capsys
     fresh = tmp_path / "fresh"
     assert popbal.cli.main([*argv[:-1], str(fresh)]) == 0
     phi_restarted = read_grid_vtu(out / "mixture.vtu")[2]["phi_1"]
-    np.testing.assert_allclose(phi_restarted, read_grid_vtu(fresh / "mixture.vtu")[2]["phi_1"], rtol=0, atol=1e-12)
+    phi_fresh = read_grid_vtu(fresh / "mixture.vtu")[2]["phi_1"]
+    # the two runs reach the corrected fixed point by different paths: each is within PICARD_TOLERANCE of it (L1)
+    assert np.abs(phi_restarted - phi_fresh).sum() / phi_fresh.sum() < 2 * PICARD_TOLERANCE
     steady_mixture(
         perpetual_avalanche((62, 12)), size_classes([1.0, 2.0], [0.5, 0.5]), max_iterations=3,
-        checkpoint=out / mixture.CHECKPOINT_NAME, tol=1e-3,
+        checkpoint=out / mixture.CHECKPOINT_NAME, residual_tolerance=1e-3,
     )  # fmt: skip
     with pytest.raises(SystemExit) as exit_info:
         popbal.cli.main([*argv, "--restart", "--tau", "2e-3"])
     assert exit_info.value.code == 2
-    assert "was written for another problem (differs in: model, tol)" in capsys.readouterr().err
+    assert "was written for another problem (differs in: model, residual_tolerance)" in capsys.readouterr().err
 
 
 def test_transient_lognormal_mixture(tmp_path, capsys) -> None:

@@ -8,7 +8,6 @@ from dataclasses import replace as dataclasses_replace
 
 import numpy as np
 import pytest
-from analytic import column_field, observed_order
 from scipy.optimize import brentq
 
 import popbal
@@ -23,6 +22,7 @@ from popbal import (
 )
 from popbal.closures import SegregationSum
 from popbal.statistics import l1_distance
+from popbal.verification import column_field, observed_order
 
 FIELD_GRID = {"resolution": "field", "scheme": "exponential_fitting", "estimate_error": False}
 LAWS = {

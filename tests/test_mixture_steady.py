@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from analytic import check_column_estimates, column_field, observed_order
+from analytic import check_column_estimates
 
 from popbal import KinematicField, default_field, perpetual_avalanche, steady_intruder
 from popbal.closures import HarmonicScaling, KineticStressSegregation, PowerLawScaling, SegregationModel
@@ -17,6 +17,7 @@ from popbal.mixture.column import (
 )
 from popbal.solvers.adaptive import solve_on_grid
 from popbal.statistics import l1_distance
+from popbal.verification import column_field, observed_order
 
 C, TAU, DEPTH = 22.0, 0.02, 0.1  # τ as in the intruder column tests: a moderate segregation over the column
 

@@ -146,9 +146,10 @@ def test_an_interrupted_transient_run_resumes_from_its_last_snapshot(tiny_field:
 @pytest.mark.parametrize("scheme", ["corrected", "exponential_fitting"])
 def test_transient_mixture_error_estimate_bounds_the_column_error(scheme: str) -> None:
     """A column run to its exact zero-flux state (t ≫ the diffusion time): the estimate within a factor of 3."""
-    from analytic import check_column_estimates, column_field
+    from analytic import check_column_estimates
 
     from popbal.mixture.column import exact_column_inventories
+    from popbal.verification import column_field
 
     c, tau, depth = 22.0, 0.02, 0.1
     pressure = lambda z: 5e-3 * np.exp(-z / 0.04)  # noqa: E731

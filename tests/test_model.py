@@ -7,10 +7,11 @@ import json
 
 import numpy as np
 import pytest
-from analytic import LOWER, column_field
+from analytic import LOWER
 
 import popbal
 from popbal import InputError, InputTypeError, KineticStressDiffusivity, SegregationModel, ShearRateDiffusivity
+from popbal.verification import column_field
 
 C, TAU = 22.0, 0.02
 FIELD_GRID = {"resolution": "field", "scheme": "exponential_fitting", "estimate_error": False}
@@ -118,10 +119,10 @@ def test_fit_returns_the_fitted_model(field) -> None:
 
 def test_markers_take_the_model_and_check_its_closure(field) -> None:
     model = SegregationModel(c=10.0, tau=0.01, segregation=LOWER)
-    run = popbal.lagrangian_intruder(field, 2.0, n_markers=50, t_end=0.1, scheme="consistent", model=model)
+    run = popbal.lagrangian_intruder(field, 2.0, n_markers=50, t_end=0.1, noise_scheme="consistent", model=model)
     assert run.params == model
     with pytest.raises(InputError, match="the 'paper' markers sample the 'ito' closure"):
-        popbal.lagrangian_intruder(field, 2.0, n_markers=50, t_end=0.1, scheme="paper", model=model)
+        popbal.lagrangian_intruder(field, 2.0, n_markers=50, t_end=0.1, noise_scheme="paper", model=model)
 
 
 def test_the_diffusivity_law_by_name_on_the_command_line_and_in_run_files(tmp_path) -> None:

@@ -10,10 +10,9 @@ import pytest
 
 import popbal
 from popbal import perpetual_avalanche
-from popbal.io.vtk import read_vtu_metadata
+from popbal.io.vtk import read_grid_vtu, read_vtu_metadata
 from popbal.mixture import evolve_mixture, steady_mixture
 from popbal.numerics.results import SegregationResult, SolveInfo
-from popbal.results import write_results
 
 
 @pytest.fixture(scope="module")
@@ -74,9 +73,9 @@ def test_the_former_names_keep_their_documented_shapes(results) -> None:
     assert results["mixture_evolution"].estimates == [] and results["mixture_evolution"].info["n_steps"] == 2
 
 
-def test_write_results_writes_each_kind(results, tmp_path) -> None:
+def test_every_result_writes_its_files(results, tmp_path) -> None:
     metadata = {"configuration": {"command": "test"}}
-    summary = write_results(results["steady"], tmp_path / "steady", metadata, solution_grids=True)
+    summary = results["steady"].write(tmp_path / "steady", metadata, solution_grids=True)
     names = sorted(p.name for p in (tmp_path / "steady").iterdir())
     grids = ["steady_s1p2_solution_grid.vtu", "steady_s3p4_solution_grid.vtu"]
     assert names == sorted(["steady.png", "steady_s1p2.vtu", "steady_s3p4.vtu", "summary.json", *grids])
@@ -84,30 +83,72 @@ def test_write_results_writes_each_kind(results, tmp_path) -> None:
     assert summary == json.loads((tmp_path / "steady" / "summary.json").read_text())
     assert read_vtu_metadata(tmp_path / "steady" / "steady_s3p4.vtu")["error_estimate"] == summary["sizes"][0]["error_estimate"]
 
-    summary = write_results([results["evolve"]], tmp_path / "evolve", metadata, extras=[{"note": "x"}])
+    summary = results["evolve"].write(tmp_path / "evolve", metadata, extras=[{"note": "x"}])
     assert sorted(p.name for p in (tmp_path / "evolve").iterdir()) == ["evolve.png", "evolve_s2p1.vtu", "summary.json"]
     entry = summary["sizes"][0]
     assert entry["n_steps"] == 4 and entry["note"] == "x" and entry["mass_error"] < 1e-12
     assert entry["error_estimate"] == results["evolve"].error_estimate.as_dict()
 
-    summary = write_results(results["mixture"], tmp_path / "mixture")  # default metadata: the field's provenance
+    summary = results["mixture"].write(tmp_path / "mixture")  # default metadata: the field's provenance
     files = sorted(p.name for p in (tmp_path / "mixture").iterdir())
     assert files == ["mixture.vtu", "mixture_classes.png", "mixture_d10_d50_d90.png", "mixture_mean_size.png", "summary.json"]
     assert summary["solver"]["newton_iterations"] == results["mixture"].iterations and "iterations" not in summary["solver"]
     assert summary["solver"]["factorisations"] >= 1 and summary["field"]["source"] == "perpetual_avalanche"
 
-    summary = write_results(results["mixture_evolution"], tmp_path / "evolution", metadata)
+    summary = results["mixture_evolution"].write(tmp_path / "evolution", metadata)
     assert summary["solver"]["n_steps"] == 2 and summary["solver"]["sum_error"] < 1e-12
+    assert summary["files"]["classes_figure"] == "mixture_classes.png"
 
 
-def test_write_results_refuses_what_it_cannot_write(results, tmp_path) -> None:
-    with pytest.raises(TypeError, match="an intruder or mixture result"):
-        write_results("steady", tmp_path)
+def test_written_files_read_back_as_the_result(results, tmp_path) -> None:
+    """The VTU cell data and the summary of a written result are the result's own numbers."""
+    steady = results["steady"]
+    metadata = {"configuration": {"command": "test"}, "run_id": "r1"}
+    summary = steady.write(tmp_path / "steady", metadata, stem="s", title="t")
+    for k, entry in enumerate(summary["sizes"]):
+        x_edges, z_edges, cells, _ = read_grid_vtu(tmp_path / "steady" / entry["vtk"])
+        np.testing.assert_allclose(x_edges, steady.field.grid.x_edges, rtol=1e-12)
+        np.testing.assert_allclose(z_edges, steady.field.grid.z_edges, rtol=1e-12)
+        scale = steady.select(k).max()
+        np.testing.assert_allclose(cells["density"], steady.select(k), rtol=0, atol=1e-12 * scale)
+        np.testing.assert_array_equal(cells["mask"], steady.field.mask.astype(float))
+        stored = read_vtu_metadata(tmp_path / "steady" / entry["vtk"])
+        assert stored["run_id"] == "r1" and stored["size_ratio"] == entry["size_ratio"] and stored["versions"]["popbal"]
+        assert entry["centroid_x"] == pytest.approx(steady.moments(k).centroid_x, rel=1e-12)
+    assert summary["figure"] == "s.png" and (tmp_path / "steady" / "s.png").stat().st_size > 0
+    assert json.loads((tmp_path / "steady" / "summary.json").read_text()) == summary
+
+    mixture = results["mixture"]
+    summary = mixture.write(tmp_path / "mixture", metadata)
+    _, _, cells, _ = read_grid_vtu(tmp_path / "mixture" / summary["files"]["vtk"])
+    for k in range(len(mixture.sizes)):
+        np.testing.assert_allclose(cells[f"phi_{k}"], mixture.select(k), rtol=0, atol=1e-12)
+    active = mixture.field.mask
+    np.testing.assert_allclose(cells["d50"][active], mixture.size_quantile(0.5)[active], rtol=1e-12)
+    assert read_vtu_metadata(tmp_path / "mixture" / "mixture.vtu")["error_estimate"] == summary["error_estimate"]
+    assert [entry["inventory_m2"] for entry in summary["classes"]] == pytest.approx(mixture.inventories.tolist(), rel=1e-12)
+    assert not list((tmp_path / "mixture").glob("*.part*"))  # every file renamed into place
+
+
+def test_transient_runs_of_several_sizes_are_written_together(field, results, tmp_path) -> None:
+    runs = [results["evolve"], popbal.evolve_intruder(field, 1.6, 0.5, dt=0.25, n_snapshots=2, estimate_error=False)]
+    summary = popbal.IntruderEvolution.write_runs(runs, tmp_path, extras=[{"note": "a"}, {"note": "b"}])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["evolve.png", "evolve_s1p6.vtu", "evolve_s2p1.vtu", "summary.json"]
+    assert [(entry["size_ratio"], entry["note"]) for entry in summary["sizes"]] == [(2.1, "a"), (1.6, "b")]
+    assert "error_estimate" in summary["sizes"][0] and "error_estimate" not in summary["sizes"][1]
+    _, _, cells, _ = read_grid_vtu(tmp_path / "evolve_s1p6.vtu")
+    np.testing.assert_allclose(cells["density"], runs[1].density, rtol=0, atol=1e-12 * runs[1].density.max())
+
+
+def test_write_refuses_what_it_cannot_write(results, tmp_path) -> None:
     with pytest.raises(TypeError, match="IntruderEvolution runs only"):
-        write_results([results["steady"]], tmp_path)
+        popbal.IntruderEvolution.write_runs([results["steady"]], tmp_path)
+    with pytest.raises(TypeError, match="IntruderEvolution runs only"):
+        popbal.IntruderEvolution.write_runs([], tmp_path)
     with pytest.raises(TypeError, match="intruder results only"):
-        write_results(results["mixture"], tmp_path, extras=[{}])
+        results["mixture"].write(tmp_path, extras=[{}])
     with pytest.raises(TypeError, match="steady intruder results only"):
-        write_results(results["evolve"], tmp_path, solution_grids=True)
+        results["evolve"].write(tmp_path, solution_grids=True)
     with pytest.raises(TypeError, match="one mapping per size"):
-        write_results(results["steady"], tmp_path, extras=[{}])
+        results["steady"].write(tmp_path, extras=[{}])
+    assert not any(tmp_path.iterdir())  # refused before anything was written

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from analytic import column_field
 
 import popbal
 from popbal.closures import (
@@ -20,6 +19,7 @@ from popbal.closures import (
 from popbal.fields import KinematicField, RectilinearGrid
 from popbal.fields.gravity import STANDARD_GRAVITY, gravity_direction, lithostatic_pressure
 from popbal.fields.reconstruction import reconstructed_field, subdivide_edges
+from popbal.verification import column_field
 
 C, TAU, RATIO = 22.0, 0.02, 3.0
 

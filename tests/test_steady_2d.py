@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from analytic import LOWER, observed_order, rotating_cell_field
+from analytic import LOWER
 
 from popbal import KinematicField, RectilinearGrid, default_field, perpetual_avalanche, steady_intruder
+from popbal.closures import SegregationModel
 from popbal.fields.perpetual_avalanche import SPECIFICATION_PRESSURE
 from popbal.statistics import l1_distance, peak_location
+from popbal.verification import exact_intruder_density, observed_order, rotating_cell_field
 
 C, TAU, RATIO = 22.0, 0.02, 2.0
 
@@ -38,11 +40,8 @@ def test_density_is_normalised_non_negative_and_size_resolved() -> None:
 
 
 def exact_rotating_density(field: KinematicField, closure: str) -> np.ndarray:
-    f = 1.0 / RATIO
-    p = field.kinetic_pressure
-    exponent = -(1.0 - f) / (C * f * TAU) - (1.0 if closure == "ito" else 0.0)
-    density = p**exponent
-    return density / field.grid.integrate(density)
+    """``P ∝ p^n`` with ``n = −(1 − f)/(c f τ)``, less 1 for ito (f = 1/2)."""
+    return exact_intruder_density(field, RATIO, SegregationModel(c=C, tau=TAU, closure=closure, segregation=LOWER))
 
 
 @pytest.mark.parametrize("closure", ["fick", "ito"])

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from analytic import LOWER, column_field, observed_order
+from analytic import LOWER
 
 from popbal import steady_intruder
+from popbal.verification import column_field, observed_order
 
 C, TAU = 22.0, 0.02
 DECAY = 0.04  # m, decay length of the kinetic pressure with height

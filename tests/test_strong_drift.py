@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from analytic import LOWER, column_field
+from analytic import LOWER
 
 from popbal import fit_drag_rate, steady_intruder
 from popbal.cli import main
 from popbal.io import save_field
 from popbal.numerics.stationary import IllConditionedSteadyState
+from popbal.verification import column_field
 
 
 def strong_gradient_column():

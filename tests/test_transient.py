@@ -5,10 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pde
 import pytest
-from analytic import LOWER, column_field
+from analytic import LOWER
 
 from popbal import IntruderPDE, evolve_intruder, perpetual_avalanche, steady_intruder
 from popbal.statistics import l1_distance
+from popbal.verification import column_field
 
 
 @pytest.fixture(scope="module")

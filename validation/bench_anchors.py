@@ -85,7 +85,7 @@ def anchor_markers(n_markers: int, dt: float) -> tuple[list[dict], float]:
         return float(np.abs(bin_probabilities(field.grid, result.density, BINS) - reference).sum()), wall, result
 
     field = perpetual_avalanche((248, 50))
-    lagrangian_intruder(field, RATIO, n_markers=1000, t_end=1.0, dt=dt, tau=MARKER_TAU, scheme="consistent", seed=1)
+    lagrangian_intruder(field, RATIO, n_markers=1000, t_end=1.0, dt=dt, tau=MARKER_TAU, noise_scheme="consistent", seed=1)
     markers, marker_wall = timed(
         lagrangian_intruder,
         field,
@@ -94,7 +94,7 @@ def anchor_markers(n_markers: int, dt: float) -> tuple[list[dict], float]:
         t_end=100.0,
         dt=dt,
         tau=MARKER_TAU,
-        scheme="consistent",
+        noise_scheme="consistent",
         seed=0,
     )
     marker_error = marker_l1(markers, reference_field.grid, steady_intruder(reference_field, RATIO, tau=MARKER_TAU).density, BINS)

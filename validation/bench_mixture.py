@@ -1,26 +1,26 @@
-"""Benchmark and accuracy study of the mixture solver (issues 4 and 14).
+"""Benchmark and accuracy study of the mixture solver (issues 4, 14 and 21).
 
-Run: ``python validation/bench_mixture.py`` (about 10 minutes on 2 shared cores). Writes
+Run: ``python validation/bench_mixture.py [--classes 4,16,64,256] [--skip-convergence] [--skip-scaling]``
+(about 30 minutes on 2 shared cores with 256 classes). Writes
 
-* ``validation/results/mixture_convergence.md``: the 1D column against its exact
-  zero-flux states (fick and ito, class and common diffusion, harmonic and power-law
-  scalings, both directions), with the observed orders, and the intruder limit
-  against :func:`popbal.steady_intruder`;
-* ``validation/results/bench_mixture.md``: wall time, Newton and GMRES iterations,
-  where the time goes and peak memory of steady states with 4, 16, 64 and 256
-  log-normal classes (median 1, σ = 0.3 of ln s) on the default 248 × 50 field,
-  default c, τ and closures, from a well-mixed start, each in a fresh process,
-  with the machine's load average, the fitted growth exponent of the cost with N,
-  and the targets of issue 14, and the BLAS thread comparison below.
+* ``validation/results/mixture_convergence.md`` (unless ``--skip-convergence``): the 1D
+  column against its exact zero-flux states (fick and ito, class and common diffusion,
+  harmonic and power-law scalings, both directions), with the observed orders, and the
+  intruder limit against :func:`popbal.steady_intruder`;
+* ``validation/results/bench_mixture.md``: for 4, 16, 64 and 256 log-normal classes
+  (median 1, σ = 0.3 of ln s) on the default 248 × 50 field, default c, τ and closures,
+  from a well-mixed start, each case in a fresh process: the default call
+  ``steady_mixture(field, classes)`` (corrected scheme and its error estimate) at popbal's
+  default BLAS thread setting and at ``POPBAL_BLAS_THREADS=1``, beside the fast path
+  (exponential fitting, no estimate); wall and CPU time with the core count and the load
+  of each row, Newton and GMRES iterations, invariants, where the time goes, peak memory,
+  the fitted growth of the cost with N and issue 21's targets. The file is rewritten after
+  each class count, so the smaller counts are kept if a long run is stopped.
 
-The measured processes run with popbal's own BLAS thread setting (:mod:`popbal.threads`:
-no ``OPENBLAS_NUM_THREADS`` or ``POPBAL_BLAS_THREADS`` is passed to them). The thread
-comparison (issue 21) runs the default call with 16 classes and
-``steady_intruder(default_field(), [4.9, 1.2])`` at popbal's default, at
-``POPBAL_BLAS_THREADS=1`` and at the BLAS library's default threads
-(``POPBAL_BLAS_THREADS=none``); ``python validation/bench_mixture.py --threads``
-runs only that comparison and prints it (about 3 minutes on 2 quiet cores, several
-times longer on loaded ones), with the core count and the load.
+``python validation/bench_mixture.py --threads`` runs only the earlier thread comparison
+(issue 21: the default call with 16 classes and ``steady_intruder(default_field(), [4.9, 1.2])``
+at popbal's default, at ``POPBAL_BLAS_THREADS=1`` and at the BLAS library's default threads,
+``POPBAL_BLAS_THREADS=none``) and prints it, with the core count and the load.
 """
 
 from __future__ import annotations
@@ -36,12 +36,11 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parent
 RESULTS = HERE / "results"
-sys.path.insert(0, str(HERE.parent / "tests"))
 
 CLASS_COUNTS = (4, 16, 64, 256)
-#: Issue 14's targets: wall time (s) per number of classes, and peak memory (MB) at 256 classes.
+#: Issue 21's targets for the default call: wall time (s) per number of classes, and peak memory (MB) at 256 classes.
 TARGET_SECONDS = {16: 5.0, 64: 20.0, 256: 90.0}
-TARGET_PEAK_MB = 4000.0
+TARGET_PEAK_MB = 8000.0
 COLUMN_CELLS = (10, 20, 40, 80, 160)
 BIDISPERSE, TRIDISPERSE = ((1.0, 2.0), (0.5, 0.5)), ((1.0, 1.5, 2.5), (0.3, 0.4, 0.3))
 #: (mixture, diffusion, closure, scaling exponent, direction of large grains)
@@ -123,6 +122,8 @@ def steady_case(n_classes: int, scheme: str = "corrected") -> dict:
         "sum": state.sum_error,
         "min": state.min_fraction,
         "timings": state.info["timings"],
+        "fine_wall": state.info["wall_time"],
+        "second_wall": state.info["second_solve"]["wall_time"] if "second_solve" in state.info else float("nan"),
         "baseline": baseline,
         "peak": peak_rss_mb(),
     }
@@ -191,13 +192,12 @@ def falling_pressure(z: np.ndarray) -> np.ndarray:
 
 def convergence_report() -> str:
     """Markdown tables of the column errors and orders and of the intruder-limit distances."""
-    from analytic import column_field, observed_order
-
     from popbal import perpetual_avalanche, steady_intruder
     from popbal.closures import HarmonicScaling, KineticStressSegregation, PowerLawScaling
     from popbal.mixture import steady_mixture
     from popbal.mixture.column import exact_column_fractions, exact_column_inventories
     from popbal.statistics import l1_distance
+    from popbal.verification import column_field, observed_order
 
     lines = [
         "# Mixture solver: exact column states and the intruder limit",
@@ -268,124 +268,181 @@ def convergence_report() -> str:
     return "\n".join(lines) + "\n"
 
 
-def scaling_report() -> str:
-    """Markdown table of the steady-state cost per number of classes, each case in a fresh process."""
-    start_load = os.getloadavg()
-    rows, corrected = [], []
-    for n in CLASS_COUNTS:
-        for scheme, store in (("exponential_fitting", rows), ("corrected", corrected)):
-            r = run_case(n, scheme=scheme)
-            store.append(r)
-            print(
-                f"{n:>3} classes, {scheme}: {r['wall']:.1f} s (load {r['load']:.2f}), {r['newton']} Newton steps, "
-                f"{r['picard']} Picard steps, {r['krylov']} GMRES iterations, residual {r['residual']:.1e}, "
-                f"inventory {r['inventory']:.1e}, peak RSS {r['peak']:.0f} MB, estimated L1 {r['estimated_l1']:.1e}",
-                flush=True,
-            )
-    threads = thread_report()
-    walls = np.array([r["wall"] for r in rows])
-    counts = np.array(CLASS_COUNTS, dtype=float)
-    exponent = float(np.polyfit(np.log(counts), np.log(walls), 1)[0])
-    upper = float(np.polyfit(np.log(counts[1:]), np.log(walls[1:]), 1)[0])
-    cpus = np.array([r["cpu"] for r in rows])
-    cpu_exponent = float(np.polyfit(np.log(counts), np.log(cpus), 1)[0])
-    print(f"growth exponent of wall time with N: {exponent:.2f} (4–256), {upper:.2f} (16–256); CPU time {cpu_exponent:.2f}")
+#: (label, scheme, POPBAL_BLAS_THREADS) of each row: the exponential-fitting fast path, and the default call at
+#: popbal's default thread setting and at one BLAS thread
+ROWS = (
+    ("exponential fitting, no estimate", "exponential_fitting", None),
+    ("default call", "corrected", None),
+    ("default call, POPBAL_BLAS_THREADS=1", "corrected", "1"),
+)
+
+
+def growth(counts: list[int], values: list[float]) -> float:
+    """Exponent p of ``value ∝ N^p`` fitted over the class counts (nan with fewer than two)."""
+    if len(counts) < 2:
+        return float("nan")
+    return float(np.polyfit(np.log(counts), np.log(values), 1)[0])
+
+
+def scaling_report(class_counts: tuple[int, ...], results: dict[int, dict[str, dict]]) -> str:
+    """Markdown tables of the steady-state cost per number of classes (rows of ``results``, each a fresh process)."""
+    counts = [n for n in class_counts if n in results]
     lines = [
         "# Mixture steady state: cost against the number of classes",
         "",
-        f"Measured by `validation/bench_mixture.py` on {os.cpu_count()} shared cores (load average "
-        f"{start_load[0]:.2f} / {start_load[1]:.2f} / {start_load[2]:.2f} over 1 / 5 / 15 min at the start; each row",
-        "gives the 1-min load when it started). BLAS threads: popbal's default (`popbal.threads`), except where noted.",
-        "Default field 248 × 50 (12 400 cells), log-normal classes (median 1, σ = 0.3 of ln s, truncated at ±3σ),",
-        "default c, τ, closures (fick, harmonic scaling, `DEFAULT_SEGREGATION`), well-mixed start, pseudo-transient",
-        "Newton with GMRES and the class-block LU preconditioner (classes within 0.45 in ln s share a factorisation).",
-        "The first table is exponential fitting alone without an error estimate (`scheme='exponential_fitting',",
-        "estimate_error=False`: issue 14's targets); the second the default call (corrected scheme, its Picard",
-        "iteration, and the error estimate's second solve on 124 × 25).",
-        "Peak RSS is that of a fresh process; the baseline is the interpreter, the imports and the field.",
+        f"Measured by `validation/bench_mixture.py` on a machine of {os.cpu_count()} cores shared with other work",
+        "(a long DEM run at nice 19 holds one core; each row gives the 1-min load average when it started, and CPU",
+        "time is the cost measure next to wall time). Default field 248 × 50 (12 400 cells), log-normal classes",
+        "(median 1, σ = 0.3 of ln s, truncated at ±3σ), default c, τ, closures (fick, harmonic scaling,",
+        "`DEFAULT_SEGREGATION`), well-mixed start, each case in a fresh process. The default call is",
+        "`steady_mixture(field, classes)`: the corrected scheme by Newton on the corrected system from a roughly",
+        "converged exponentially fitted start (`validation/results/mixture_solvers.md`), and its error estimate's",
+        "second solve on 124 × 25, started from the answer. Beside it the fast path, exponential fitting alone",
+        "without an estimate. BLAS threads: popbal's default (`popbal.threads.DEFAULT_THREADS`) or",
+        "`POPBAL_BLAS_THREADS=1`; `BLAS pools` lists the thread counts seen inside the solve.",
+        "Peak RSS is that of the fresh process.",
         "",
-        "| classes | unknowns | load | wall (s) | CPU (s) | target (s) | Newton steps | GMRES iterations "
-        "| factorisations | residual | max inventory error | max Σφ error | peak RSS (MB) | above baseline (MB) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| classes | unknowns | case | BLAS pools | load | wall (s) | CPU (s) | Newton steps (fine) | corrected steps "
+        "| GMRES (fine) | second solve wall (s) | residual | max inventory error | max Σφ error | min φ "
+        "| largest estimated class L1 error | peak RSS (MB) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for r in rows:
-        target = TARGET_SECONDS.get(r["classes"])
-        lines.append(
-            f"| {r['classes']} | {r['classes'] * 12400} | {r['load']:.2f} | {r['wall']:.1f} | {r['cpu']:.1f} "
-            f"| {'' if target is None else f'{target:.0f}'} | {r['newton']} | {r['krylov']} | {r['factorisations']} "
-            f"| {r['residual']:.1e} | {r['inventory']:.1e} | {r['sum']:.1e} | {r['peak']:.0f} "
-            f"| {r['peak'] - r['baseline']:.0f} |"
-        )
+    for n in counts:
+        for label, _, _ in ROWS:
+            r = results[n].get(label)
+            if r is None:
+                continue
+            second = r.get("second_wall", float("nan"))
+            estimated = "" if np.isnan(r["estimated_l1"]) else f"{r['estimated_l1']:.1e}"
+            lines.append(
+                f"| {n} | {n * 12400} | {label} | {', '.join(map(str, r['blas_threads']))} | {r['load']:.2f} | {r['wall']:.1f} "
+                f"| {r['cpu']:.1f} | {r['newton']} | {r['picard']} | {r['krylov']} | {'' if np.isnan(second) else f'{second:.1f}'} "
+                f"| {r['residual']:.1e} | {r['inventory']:.1e} | {r['sum']:.1e} | {r['min']:.1e} "
+                f"| {estimated} | {r['peak']:.0f} |"
+            )
     lines += [
         "",
-        "The default call (corrected scheme with its error estimate):",
+        "Where the default call's time goes (wall s; the fine grid's parts, linear solves including the",
+        "preconditioner solves and the Jacobian products; the second solve whole):",
         "",
-        "| classes | load | wall (s) | CPU (s) | Newton steps | Picard steps | GMRES iterations | residual "
-        "| max inventory error | max Σφ error | min φ | largest estimated class L1 error | peak RSS (MB) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| classes | exchange evaluations | Jacobian products | factorisations | preconditioner solves | linear solves "
+        "| fine grid | second solve | total wall | total CPU |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for r in corrected:
-        lines.append(
-            f"| {r['classes']} | {r['load']:.2f} | {r['wall']:.1f} | {r['cpu']:.1f} | {r['newton']} | {r['picard']} "
-            f"| {r['krylov']} | {r['residual']:.1e} | {r['inventory']:.1e} | {r['sum']:.1e} | {r['min']:.1e} "
-            f"| {r['estimated_l1']:.1e} | {r['peak']:.0f} |"
-        )
-    lines += [
-        "",
-        threads,
-        "",
-        "Where the time goes (s; linear solves include the preconditioner solves and the Jacobian products):",
-        "",
-        "| classes | exchange evaluations | Jacobian products | factorisations | preconditioner solves | linear solves | wall |",
-        "|---|---|---|---|---|---|---|",
-    ]
-    for r in rows:
+    for n in counts:
+        r = results[n].get("default call")
+        if r is None:
+            continue
         t = r["timings"]
         lines.append(
-            f"| {r['classes']} | {t['exchange']:.1f} | {t['jacobian']:.1f} | {t['factorisation']:.1f} "
-            f"| {t['preconditioner_solves']:.1f} | {t['linear_solves']:.1f} | {r['wall']:.1f} |"
+            f"| {n} | {t['exchange']:.1f} | {t['jacobian']:.1f} | {t['factorisation']:.1f} | {t['preconditioner_solves']:.1f} "
+            f"| {t['linear_solves']:.1f} | {r['fine_wall']:.1f} | {r['second_wall']:.1f} | {r['wall']:.1f} | {r['cpu']:.1f} |"
         )
     verdicts = []
-    for r in rows:
-        target = TARGET_SECONDS.get(r["classes"])
-        if target is not None:
-            wall_verdict = "met" if r["wall"] <= target else "missed"
-            cpu_verdict = "met" if r["cpu"] <= target else "missed"
-            verdicts.append(
-                f"{r['classes']} classes ≤ {target:.0f} s: {r['wall']:.1f} s wall ({wall_verdict}), {r['cpu']:.1f} s CPU ({cpu_verdict})"
+    for label in ("default call", "default call, POPBAL_BLAS_THREADS=1"):
+        done = [n for n in counts if label in results[n]]
+        walls = [results[n][label]["wall"] for n in done]
+        cpus = [results[n][label]["cpu"] for n in done]
+        parts = []
+        for n in done:
+            target = TARGET_SECONDS.get(n)
+            if target is not None:
+                r = results[n][label]
+                parts.append(
+                    f"{n} classes ≤ {target:.0f} s: {r['wall']:.1f} s wall ({'met' if r['wall'] <= target else 'missed'}), "
+                    f"{r['cpu']:.1f} s CPU ({'met' if r['cpu'] <= target else 'missed'}, load {r['load']:.2f})"
+                )
+        if 256 in done:
+            peak = results[256][label]["peak"]
+            parts.append(
+                f"peak memory at 256 classes {peak:.0f} MB ({'met' if peak <= TARGET_PEAK_MB else 'missed'}, ≤ {TARGET_PEAK_MB:.0f} MB)"
             )
-    big = rows[-1]
-    verdicts.append(
-        f"peak memory at {big['classes']} classes {big['peak']:.0f} MB ({'met' if big['peak'] <= TARGET_PEAK_MB else 'missed'}, ≤ {TARGET_PEAK_MB:.0f} MB)"
-    )
+        parts.append(
+            f"wall ∝ N^{growth(done, walls):.2f} and CPU ∝ N^{growth(done, cpus):.2f} over {done[0] if done else ''}–{done[-1] if done else ''} classes"
+        )
+        verdicts.append(f"* {label}: " + "; ".join(parts) + ".")
+    for n in counts:
+        target = TARGET_SECONDS.get(n)
+        measured = [results[n][label] for label in ("default call", "default call, POPBAL_BLAS_THREADS=1") if label in results[n]]
+        if target is None or not measured:
+            continue
+        best = min(measured, key=lambda r: r["cpu"])
+        if best["cpu"] <= target:
+            continue
+        t, fast = best["timings"], results[n].get("exponential fitting, no estimate")
+        verdicts.append(
+            f"* {n} classes missed: best {best['cpu']:.1f} s CPU ({best['wall']:.1f} s wall at load {best['load']:.2f}) against "
+            f"{target:.0f} s. Bounded by the per-iteration cost on the fine grid: linear solves {t['linear_solves']:.1f} s wall "
+            f"(preconditioner solves {t['preconditioner_solves']:.1f} s, Jacobian products {t['jacobian']:.1f} s), exchange "
+            f"evaluations {t['exchange']:.1f} s, factorisations {t['factorisation']:.1f} s, of {best['fine_wall']:.1f} s; the "
+            f"second solve {best['second_wall']:.1f} s"
+            + (f"; the exponential-fitting fast path alone costs {fast['cpu']:.1f} s CPU" if fast else "")
+            + "."
+        )
+    missing = [n for n in class_counts if n not in results]
     lines += [
         "",
-        f"Wall time grows like N^{exponent:.2f} over 4–256 classes (N^{upper:.2f} over 16–256), CPU time like "
-        f"N^{cpu_exponent:.2f}. Targets of issue 14: "
-        + "; ".join(verdicts)
-        + ". Timings on these shared cores scale with the load: a load of 2 or more on 2 cores leaves this",
-        "process about one core or less; the CPU time is what the solve costs on a core of its own.",
+        "Targets of issue 21 for the default call with its error estimate, on 2 cores (16 classes ≤ 5 s, 64 ≤ 20 s,",
+        f"256 ≤ 90 s and ≤ {TARGET_PEAK_MB / 1000:.0f} GB, cost ∝ N or better):",
+        "",
+        *verdicts,
+        *([f"* not measured: {', '.join(map(str, missing))} classes."] if missing else []),
+        "",
+        "A load of 2 or more on 2 cores leaves a process about one core or less, so wall times above the CPU",
+        "times measure the machine's other work; the CPU time is what the solve costs on a core of its own.",
+        f"At the end: {machine()}.",
     ]
     return "\n".join(lines) + "\n"
 
 
-def main() -> None:
-    if sys.argv[1:2] == ["--case"]:
-        n_classes = int(sys.argv[2])
-        print(json.dumps(intruder_case() if n_classes == 0 else steady_case(n_classes, sys.argv[3])))
-        return
-    print(machine(), flush=True)
-    if sys.argv[1:2] == ["--threads"]:
-        print(thread_report())
-        return
+def run_scaling(class_counts: tuple[int, ...]) -> None:
+    """Measure the rows of :data:`ROWS` for each class count, writing ``bench_mixture.md`` after each count."""
     from provenance import provenance, with_provenance_line
 
     from popbal.io.atomic import write_text_atomic
 
-    write_text_atomic(RESULTS / "mixture_convergence.md", with_provenance_line(convergence_report(), provenance(__file__)))
-    print(f"wrote {RESULTS / 'mixture_convergence.md'}")
-    write_text_atomic(RESULTS / "bench_mixture.md", with_provenance_line(scaling_report(), provenance(__file__)))
-    print(f"wrote {RESULTS / 'bench_mixture.md'}")
+    results: dict[int, dict[str, dict]] = {}
+    for n in class_counts:
+        results[n] = {}
+        for label, scheme, threads in ROWS:
+            r = run_case(n, scheme=scheme, threads=threads)
+            results[n][label] = r
+            print(
+                f"{n:>3} classes, {label}: {r['wall']:.1f} s wall, {r['cpu']:.1f} s CPU (load {r['load']:.2f}), {r['newton']} Newton "
+                f"steps, {r['picard']} corrected steps, {r['krylov']} GMRES iterations, residual {r['residual']:.1e}, "
+                f"peak RSS {r['peak']:.0f} MB",
+                flush=True,
+            )
+        text = scaling_report(class_counts, results)
+        write_text_atomic(RESULTS / "bench_mixture.md", with_provenance_line(text, provenance(__file__)))
+        print(f"wrote {RESULTS / 'bench_mixture.md'} ({n} classes done)", flush=True)
+
+
+def main() -> None:
+    """``--case N SCHEME``: one case (internal); ``--threads``: the thread comparison only; else the convergence report
+    (unless ``--skip-convergence``) and the cost rows of ``--classes 4,16,...`` (default :data:`CLASS_COUNTS`; none
+    with ``--skip-scaling``)."""
+    arguments = sys.argv[1:]
+    if arguments[:1] == ["--case"]:
+        n_classes = int(arguments[1])
+        print(json.dumps(intruder_case() if n_classes == 0 else steady_case(n_classes, arguments[2])))
+        return
+    print(machine(), flush=True)
+    if arguments[:1] == ["--threads"]:
+        print(thread_report())
+        return
+    counts = CLASS_COUNTS
+    if "--classes" in arguments:
+        counts = tuple(int(n) for n in arguments[arguments.index("--classes") + 1].split(","))
+    if "--skip-convergence" not in arguments:
+        from provenance import provenance, with_provenance_line
+
+        from popbal.io.atomic import write_text_atomic
+
+        write_text_atomic(RESULTS / "mixture_convergence.md", with_provenance_line(convergence_report(), provenance(__file__)))
+        print(f"wrote {RESULTS / 'mixture_convergence.md'}")
+    if "--skip-scaling" not in arguments:
+        run_scaling(counts)
 
 
 if __name__ == "__main__":

@@ -19,7 +19,7 @@ Run ``python validation/convergence.py`` (about 15 minutes on 2 cores).
 (c) The mismatched pair ``paper ↔ fick`` (τ = Δt/2): the floor that remains, next
     to the L1 distance between the Eulerian ito and fick densities it predicts.
 (d) The time-step floor where the reference is exact: a closed cell whose flow
-    runs along the level sets of p (``tests/analytic.py``), so that the fick
+    runs along the level sets of p (:func:`popbal.verification.rotating_cell_field`), so that the fick
     steady state is ``P ∝ p^(−α)`` and, for f = 1, the ito one ``P ∝ 1/p``.
 
 Markers use the default 248 × 50 field; the Eulerian reference of (b) and (c)
@@ -29,7 +29,6 @@ is given by (a)); the same-grid 248 × 50 Eulerian distance is tabulated too.
 
 from __future__ import annotations
 
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -49,13 +48,12 @@ from popbal.fields.perpetual_avalanche import SPECIFICATION_PRESSURE
 from popbal.lagrangian import LagrangianIntruder, lagrangian_intruder, marker_l1, systematic_l2
 from popbal.lagrangian.comparison import bin_probabilities
 from popbal.statistics import l1_distance
+from popbal.verification import power_law_density, rotating_cell_field, rotating_cell_pressure
 
 RESULTS = Path(__file__).resolve().parent / "results"
 #: The stored results were computed on MODEL.md §7's field with large grains towards lower K (the
 #: defaults before issue 12); a convergence study of the numerics, valid for any closure.
 SEGREGATION = KineticStressSegregation("lower")
-sys.path.insert(0, str(RESULTS.parents[1] / "tests"))
-from analytic import rotating_cell_field  # noqa: E402  (the exact-solution fields shared with the tests)
 
 SIZES = (4.9, 3.4, 2.1, 1.6, 1.2)
 FOCUS = 3.4
@@ -239,7 +237,7 @@ def focus_study(eulerian: Eulerian) -> tuple[list[str], dict]:
                 n_markers=MARKERS[dt],
                 t_end=T_LONG if longest else T_SHORT,
                 dt=dt,
-                scheme=scheme,
+                noise_scheme=scheme,
                 tau=tau if scheme == "consistent" else None,
                 seed=17,
                 snapshot_times=[T_SHORT],
@@ -338,7 +336,7 @@ def size_study(eulerian: Eulerian) -> list[str]:
                 n_markers=N_SIZES,
                 t_end=T_SHORT,
                 dt=dt,
-                scheme=scheme,
+                noise_scheme=scheme,
                 tau=tau if scheme == "consistent" else None,
                 seed=29,
                 segregation=SEGREGATION,
@@ -391,9 +389,8 @@ def exact_cell_density(exponent: float) -> tuple[popbal.RectilinearGrid, np.ndar
     """``P ∝ p^(−exponent)`` of the rotating cell on a 400 × 200 grid of its box (analytic p at the centres)."""
     cell = rotating_cell_field(CELL_SHAPE, p0=CELL_PRESSURE)
     grid = popbal.RectilinearGrid.uniform((400, 200), cell.grid.x_edges[-1], cell.grid.z_edges[-1])
-    shape = np.outer(np.sin(np.pi * grid.x / grid.x_edges[-1]), np.sin(np.pi * grid.z / grid.z_edges[-1]))
-    density = (1.0 + shape) ** -exponent
-    return grid, density / grid.integrate(density)
+    pressure = rotating_cell_pressure(grid.x, grid.z, grid.x_edges[-1], grid.z_edges[-1], p0=CELL_PRESSURE)
+    return grid, power_law_density(grid, pressure, -exponent)
 
 
 def exact_floor_study() -> tuple[list[str], dict]:
@@ -414,7 +411,7 @@ def exact_floor_study() -> tuple[list[str], dict]:
                 n_markers=CELL_MARKERS,
                 t_end=duration,
                 dt=dt,
-                scheme=scheme,
+                noise_scheme=scheme,
                 tau=CELL_TAU if scheme == "consistent" else None,
                 seed=23,
                 segregation=SEGREGATION,
@@ -436,7 +433,7 @@ def exact_floor_study() -> tuple[list[str], dict]:
     lines = [
         "## (d) The time-step floor against exact steady states",
         "",
-        f"Rotating cell of `tests/analytic.py` on {CELL_SHAPE[0]} × {CELL_SHAPE[1]} cells (p₀ = {CELL_PRESSURE}), "
+        f"Rotating cell of `popbal.verification.rotating_cell_field` on {CELL_SHAPE[0]} × {CELL_SHAPE[1]} cells (p₀ = {CELL_PRESSURE}), "
         f"{CELL_MARKERS:.0e} markers from a uniform start, {CELL_BINS[0]} × {CELL_BINS[1]} bins: consistent markers "
         f"(s/s̄ = {CELL_SIZE:g}, τ = {CELL_TAU} s, after {CELL_RUNS['consistent'][1]:g} s) against the exact fick state "
         f"P ∝ p^(−α); paper markers (s/s̄ = 1, after {CELL_RUNS['paper'][1]:g} s) against the exact ito state P ∝ 1/p, "

@@ -54,7 +54,7 @@ def marker_moments(field, size: float, segregation, dt: float, seed: int) -> tup
         n_markers=MARKERS,
         t_end=T_END,
         dt=dt,
-        scheme="consistent",
+        noise_scheme="consistent",
         seed=seed,
         tau=1e-3,
         snapshot_times=SNAPSHOTS,

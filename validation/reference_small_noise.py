@@ -127,7 +127,7 @@ def main() -> None:
         n_markers=20_000,
         t_end=300.0,
         dt=0.01,
-        scheme="consistent",
+        noise_scheme="consistent",
         seed=7,
         c=C,
         tau=tau,

@@ -156,6 +156,13 @@ DEM_RUNS: tuple[Study, ...] = (
         runtime="44 min wall, restartable (validation/dem/runs/campaign/a_seed1.log)",
         dem_run=True,
     ),
+    Study(
+        "run campaign b_seed1",
+        ("validation/dem/campaign.py", "b", "--seed", "1", "--duration", "310"),
+        ("validation/dem/runs/campaign/b_seed1/state.json",),
+        runtime="92 min wall, restartable (validation/dem/runs/campaign/b_seed1.log)",
+        dem_run=True,
+    ),
 )
 
 #: The studies that write result files, in the order they are listed (the run order is the topological sort).
@@ -206,6 +213,8 @@ STUDIES: tuple[Study, ...] = (
         runtime="about 10 min (docstring)",
     ),
     Study("mixture_accuracy", ("validation/mixture_accuracy.py",), _results("mixture_accuracy.md"), runtime="about 6 min (docstring)"),
+    Study("mixture_adaptive", ("validation/mixture_adaptive.py",), _results("mixture_adaptive.md"), runtime="about 15 min (docstring)"),
+    Study("mixture_solvers", ("validation/mixture_solvers.py",), _results("mixture_solvers.md"), runtime="about 10 min (docstring)"),
     Study(
         "mixture_quantiles",
         ("validation/mixture_quantiles.py",),
@@ -330,7 +339,6 @@ STUDIES: tuple[Study, ...] = (
         _results("dem_gt2_c_two_ways.md", "dem_gt2_c_two_ways.json"),
         (*_results("dem_gt2_segregation.json"), *_runs(*GT2_INTRUDER_RUNS)),
         runtime=f"326 s ({DEM_README})",
-        writers=("validation/dem/gt2_c_two_ways.py", "validation/dem/c_two_ways.py"),
     ),
     Study(
         "dem_gt2_joint_fit",
@@ -338,7 +346,6 @@ STUDIES: tuple[Study, ...] = (
         _results("dem_gt2_joint_fit.md", "dem_gt2_joint_fit.json"),
         (*_results("dem_gt2_segregation.json", "dem_gt2_c_two_ways.json"), *_runs(*GT2_INTRUDER_RUNS)),
         runtime="1 140 s (docstring)",
-        writers=("validation/dem/gt2_joint_fit.py", "validation/dem/c_two_ways.py"),
     ),
     # issue 19: the laws out of sample, the shear campaign's budget
     Study(
@@ -366,6 +373,25 @@ STUDIES: tuple[Study, ...] = (
         _results("dem_campaign_a_seed1.md"),
         inputs=("validation/dem/runs/campaign/a_seed1/state.json",),
         runtime="seconds",
+    ),
+    Study(
+        "dem_campaign_b_seed1",
+        ("validation/dem/campaign_reduce.py", "b_seed1"),
+        _results("dem_campaign_b_seed1.md"),
+        inputs=("validation/dem/runs/campaign/b_seed1/state.json",),
+        runtime="seconds",
+    ),
+    Study(
+        "dem_campaign_predict_b_seed1",
+        ("validation/dem/campaign_predict.py", "b_seed1"),
+        _results("dem_campaign_predict_b_seed1.json", "dem_campaign_predict_b_seed1.md", "dem_campaign_predict_b_seed1.png"),
+        inputs=(*_results("closure_out_of_sample.json"), "validation/dem/runs/campaign/b_seed1/state.json"),
+    ),
+    Study(
+        "dem_belt_order",
+        ("validation/dem/belt_order.py",),
+        _results("dem_belt_order.md"),
+        runtime="LAMMPS, about 10–20 min on one core (docstring)",
     ),
 )
 
@@ -494,7 +520,7 @@ def plan(target: str, *, only: bool = False, dem_runs: bool = False) -> tuple[li
 
 
 def print_plan() -> None:
-    """``--list``: the studies in order with their outputs, inputs and run times; then the orphans."""
+    """``--list``: the studies in order with their outputs, inputs and run times; the planned files not there; the orphans (last)."""
     deps = dependencies()
     order = study_order()
     print("Study order (each after the studies it reads; `python validation/run_all.py FILE` rebuilds FILE).")
@@ -517,16 +543,16 @@ def print_plan() -> None:
         print(f"   writes: {', '.join(study.outputs)}")
         if study.script in WITHOUT_PROVENANCE:
             print(f"   (no provenance record: {WITHOUT_PROVENANCE[study.script]})")
+    absent = [path for path in writers() if path.startswith(f"{RESULTS}/") and not (ROOT / path).exists()]
+    if absent:
+        print("\n## Planned but not in validation/results/\n")
+        print("\n".join(f"- {path}" for path in absent))
     lost = orphans()
     print("\n## Orphans (in validation/results/, written by no script)\n")
     for path in lost:
         print(f"- {path}: {KNOWN_ORPHANS.get(path, 'unknown origin')}")
     if not lost:
         print("(none)")
-    absent = [path for path in writers() if path.startswith(f"{RESULTS}/") and not (ROOT / path).exists()]
-    if absent:
-        print("\n## Planned but not in validation/results/\n")
-        print("\n".join(f"- {path}" for path in absent))
 
 
 def run(studies: list[Study], *, dry_run: bool = False) -> None:

@@ -17,7 +17,7 @@ import popbal
 
 field = popbal.perpetual_avalanche((124, 25))
 run = popbal.evolve_intruder(field, 3.4, t_end=100.0, dt=0.1, estimate_error=False, n_snapshots=2)
-markers = popbal.lagrangian_intruder(field, 3.4, n_markers=20_000, t_end=100.0, dt=0.04, scheme="consistent", seed=1)
+markers = popbal.lagrangian_intruder(field, 3.4, n_markers=20_000, t_end=100.0, dt=0.04, noise_scheme="consistent", seed=1)
 
 eulerian = run.density  # the last snapshot, t = 100 s
 lagrangian = markers.histogram(field.grid.x_edges, field.grid.z_edges)

@@ -16,8 +16,7 @@ from popbal.commands.common import (
 )
 from popbal.io.run_folder import run_folder
 from popbal.operator.schemes import SOLUTION_SCHEMES
-from popbal.results import write_results
-from popbal.solvers.transient import DEFAULT_TIME_STEP, evolve_intruder
+from popbal.solvers.transient import DEFAULT_TIME_STEP, IntruderEvolution, evolve_intruder
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -65,7 +64,7 @@ def run(args: argparse.Namespace) -> int:
             "scheme": args.scheme,
             "refinement": args.refinement,
         }
-        summary = write_results(
+        summary = IntruderEvolution.write_runs(
             runs,
             folder.path,
             folder_metadata(folder, {**configuration, **model_configuration(model)}, field),

@@ -12,10 +12,8 @@ from popbal.commands.common import (
     folder_metadata,
     load_kinematics,
 )
-from popbal.io.intruder_outputs import write_intruder_outputs
 from popbal.io.run_folder import run_folder
-from popbal.lagrangian.markers import SCHEMES, lagrangian_intruder
-from popbal.operator.transport import IntruderTransport
+from popbal.lagrangian.markers import NOISE_SCHEMES, LagrangianIntruder, lagrangian_intruder
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -29,8 +27,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="time step, s (default: 0.01 for consistent, 2·tau for paper)",
     )
     parser.add_argument(
-        "--scheme",
-        choices=SCHEMES,
+        "--noise-scheme",
+        choices=NOISE_SCHEMES,
         default="paper",
         help="noise scheme: paper kicks (≙ ito, tau = dt/2) or consistent (≙ fick) (default %(default)s)",
     )
@@ -51,7 +49,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     with run_folder(args.out) as folder:
         field = load_kinematics(args)
-        transport = IntruderTransport(field)
         runs = [
             lagrangian_intruder(
                 field,
@@ -59,7 +56,7 @@ def run(args: argparse.Namespace) -> int:
                 n_markers=args.markers,
                 t_end=args.t_end,
                 dt=args.dt,
-                scheme=args.scheme,
+                noise_scheme=args.noise_scheme,
                 seed=args.seed,
                 c=args.c,
                 tau=args.tau,
@@ -69,7 +66,7 @@ def run(args: argparse.Namespace) -> int:
         ]
         configuration = {
             "command": "lagrangian",
-            "scheme": args.scheme,
+            "noise_scheme": args.noise_scheme,
             "n_markers": args.markers,
             "t_end": args.t_end,
             "dt": runs[0].dt,
@@ -79,24 +76,11 @@ def run(args: argparse.Namespace) -> int:
             "matched_closure": runs[0].params.closure,
             "size_ratios": list(args.ratio),
         }
-        summary = write_intruder_outputs(
+        summary = LagrangianIntruder.write_runs(
+            runs,
             folder.path,
-            field,
-            args.ratio,
-            [run.histogram() for run in runs],
-            [transport.cell_drift(run.size_ratio, run.params) for run in runs],
-            [
-                {
-                    "n_markers": run.n_markers,
-                    "n_steps": run.info["n_steps"],
-                    "solve_time_s": run.info["wall_time"],
-                    "marker_steps_per_second": run.info["marker_steps_per_second"],
-                }
-                for run in runs
-            ],
             folder_metadata(folder, configuration, field),
-            title=f"{args.scheme} markers after {args.t_end:g} s",
-            stem="lagrangian",
+            title=f"{args.noise_scheme} markers after {args.t_end:g} s",
         )
     for entry in summary["sizes"]:
         print(

@@ -33,7 +33,6 @@ from popbal.mixture.size_classes import SizeClasses, size_classes
 from popbal.mixture.steady import steady_mixture
 from popbal.mixture.transient import DEFAULT_TIME_STEP, evolve_mixture
 from popbal.operator.schemes import SOLUTION_SCHEMES
-from popbal.results import write_results
 
 #: Name of the checkpoint file in the output folder.
 CHECKPOINT_NAME = ".popbal-mixture-checkpoint.npz"
@@ -204,7 +203,7 @@ def run(args: argparse.Namespace) -> int:
             configuration["dt"] = args.dt
             title = f"after {args.t_end:g} s"
         metadata = folder_metadata(folder, configuration, field)
-        summary = write_results(result, folder.path, metadata, title=title)
+        summary = result.write(folder.path, metadata, title=title)
     checkpoint.unlink(missing_ok=True)
     if result.info.get("resumed_from_step"):
         print(f"resumed from step {result.info['resumed_from_step']} of {checkpoint}")

@@ -19,9 +19,8 @@ from popbal.io.vtk import write_grid_vtu
 from popbal.io.xdmf import write_time_series
 from popbal.memory import require_grid_memory
 from popbal.mixture import steady_mixture
-from popbal.results import write_results
 from popbal.solvers.steady import steady_intruder
-from popbal.solvers.transient import evolve_intruder
+from popbal.solvers.transient import IntruderEvolution, evolve_intruder
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -59,7 +58,7 @@ def _intruders(run_file: RunFile, field: KinematicField, metadata: dict[str, Any
     i, model = run_file.intruder, run_file.model.build()
     if i.solver == "steady":
         result = steady_intruder(field, i.size_ratios, model=model)
-        return write_results(result, out, metadata, title="steady state", stem=i.solver)
+        return result.write(out, metadata, stem=i.solver)
     runs = [
         evolve_intruder(
             field,
@@ -83,14 +82,14 @@ def _intruders(run_file: RunFile, field: KinematicField, metadata: dict[str, Any
         if run_file.output.states:
             path = write_states(out / f"{stem}_states.h5", field, evolution.times, evolution.densities, metadata=metadata)
             extra["states"] = path.name
-    return write_results(runs, out, metadata, title=f"after {i.t_end:g} s", stem=i.solver, extras=extras)
+    return IntruderEvolution.write_runs(runs, out, metadata, title=f"after {i.t_end:g} s", stem=i.solver, extras=extras)
 
 
 def _mixture(run_file: RunFile, field: KinematicField, metadata: dict[str, Any], out: Path) -> dict[str, Any]:
     """Solve the steady mixture and write its VTU file, figures and ``summary.json``."""
     mix = run_file.mixture
     result = steady_mixture(field, mix.sizes, mix.fractions, model=run_file.model.build(mix.diffusion), progress=True)
-    return write_results(result, out, metadata, title="steady state")
+    return result.write(out, metadata)
 
 
 def execute(run_file: RunFile) -> dict[str, Any]:

@@ -15,7 +15,6 @@ from popbal.commands.common import (
     model_from_arguments,
 )
 from popbal.io.run_folder import run_folder
-from popbal.results import write_results
 from popbal.solvers.steady import DEFAULT_ACCURACY, RESOLUTIONS, steady_intruder
 
 
@@ -53,7 +52,7 @@ def run(args: argparse.Namespace) -> int:
             **model_configuration(model),
         }
         metadata = folder_metadata(folder, configuration, field)
-        summary = write_results(result, folder.path, metadata, title="steady state", stem="steady", solution_grids=True)
+        summary = result.write(folder.path, metadata, solution_grids=True)
     for entry in summary["sizes"]:
         error = entry["error_estimate"]
         print(

@@ -7,7 +7,11 @@ LAMMPS input, :mod:`popbal.dem.run` runs it and samples it the way PIV does
 and :mod:`popbal.dem.intruders` into intruder histograms.
 :mod:`popbal.dem.segregation` measures the segregation velocity directly from
 intruder tracks, and :mod:`popbal.dem.chute` runs and reduces a periodic 2D
-chute with the same contact model.
+chute with the same contact model. The segregation-velocity study of stored
+tracks built on it is :mod:`popbal.dem.velocity_study` (its fits:
+:mod:`popbal.fitting.velocity_fits`); :mod:`popbal.dem.unit_histograms` and
+:mod:`popbal.dem.active_cells` serve the histogram fits of
+:mod:`popbal.fitting.descending_scan`.
 """
 
 from popbal.dem.cell import DEMCell, IntruderSet

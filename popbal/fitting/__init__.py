@@ -1,7 +1,11 @@
 """Fitting the drag rate c (and τ) to observed intruder histograms, and segregation laws to tracked velocities.
 
 The figure of a fit (:func:`popbal.fitting.figure.plot_misfit_curve`) is not
-imported here, so that importing the package does not load matplotlib.
+imported here, so that importing the package does not load matplotlib; nor are the
+fits of DEM track studies, which build on :mod:`popbal.dem`
+(:mod:`popbal.fitting.velocity_fits`: the segregation velocity regressed on the
+closures, with block-bootstrap intervals; :mod:`popbal.fitting.descending_scan`: c, or
+c and τ, fitted to histograms with lazily solved scans, one τ per size).
 """
 
 from popbal.fitting.distances import (

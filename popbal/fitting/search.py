@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import replace
 
 import numpy as np
@@ -91,11 +92,12 @@ class MisfitSearch:
         An unresolved model's infinite misfit is returned as :data:`UNRESOLVED_MISFIT`, a finite
         value above any real one, so that the refinement's interpolation stays finite.
         """
-        return min(float(_finite(probability_distance(observed, self.model(theta), self.distance)).sum()), UNRESOLVED_MISFIT)
+        distances = unsolved_as_infinite(probability_distance(observed, self.model(theta), self.distance))
+        return min(float(distances.sum()), UNRESOLVED_MISFIT)
 
     def grid_misfit(self, observed: np.ndarray) -> np.ndarray:
         """Distance per size on the scan grid, shape (n_c, n_tau, ns)."""
-        return _finite(probability_distance(observed, self.bank, self.distance, axis=2))
+        return unsolved_as_infinite(probability_distance(observed, self.bank, self.distance, axis=2))
 
     def fit(self, observed: np.ndarray) -> np.ndarray:
         """``(log c, log τ)`` of the minimum misfit to ``observed`` (n_active, ns).
@@ -128,25 +130,60 @@ class MisfitSearch:
     def _refine(self, observed: np.ndarray, start: np.ndarray, low: np.ndarray, high: np.ndarray) -> tuple[np.ndarray, float]:
         """Bounded Brent search in log c, or a bounded Nelder–Mead simplex in (log c, log τ)."""
         if not self.fit_tau:
-            found = minimize_scalar(
-                lambda t: self.misfit(observed, np.array([t, start[1]])),
-                bounds=(low[0], high[0]),
-                method="bounded",
-                options={"xatol": self.xatol},
-            )
-            return np.array([found.x, start[1]]), float(found.fun)
+            x, value = bounded_brent(lambda t: self.misfit(observed, np.array([t, start[1]])), low[0], high[0], self.xatol)
+            return np.array([x, start[1]]), value
         inward = np.where(start <= 0.5 * (low + high), 0.5, -0.5) * self.step
         simplex = start + np.array([[0.0, 0.0], [inward[0], 0.0], [0.0, inward[1]]])
-        found = minimize(
-            lambda t: self.misfit(observed, t),
-            start,
-            method="Nelder-Mead",
-            bounds=list(zip(low, high)),
-            options={"xatol": self.xatol, "fatol": 1e-9, "initial_simplex": simplex},
-        )
-        return found.x, float(found.fun)
+        x, value, _ = nelder_mead(lambda t: self.misfit(observed, t), simplex, list(zip(low, high)), self.xatol, 1e-9)
+        return x, value
 
 
-def _finite(distances: np.ndarray) -> np.ndarray:
-    """Distances with those of singular models (NaN) set to +inf."""
+def bounded_brent(function: Callable[[float], float], low: float, high: float, xatol: float) -> tuple[float, float]:
+    """The minimum of ``function`` on ``[low, high]`` by the bounded Brent search: its argument and value.
+
+    Parameters
+    ----------
+    function : callable
+        A misfit of one parameter (here log c).
+    low, high : float
+        The bracket.
+    xatol : float
+        Tolerance in the parameter.
+    """
+    found = minimize_scalar(function, bounds=(low, high), method="bounded", options={"xatol": xatol})
+    return float(found.x), float(found.fun)
+
+
+def nelder_mead(
+    function: Callable[[np.ndarray], float],
+    simplex: np.ndarray,
+    bounds: Sequence[tuple[float, float]],
+    xatol: float,
+    fatol: float,
+    maxfev: int | None = None,
+) -> tuple[np.ndarray, float, int]:
+    """The minimum of ``function`` by a bounded Nelder–Mead simplex started from ``simplex[0]``: argument, value, evaluations.
+
+    Parameters
+    ----------
+    function : callable
+        A misfit of the parameter vector (here (log c, log τ)).
+    simplex : ndarray, shape (n + 1, n)
+        The initial simplex; its first vertex is the start.
+    bounds : sequence of (float, float)
+        Bounds of each parameter.
+    xatol, fatol : float
+        Tolerances in the parameters and in the misfit.
+    maxfev : int, optional
+        Largest number of evaluations (scipy's default without).
+    """
+    options: dict[str, float | int | np.ndarray] = {"xatol": xatol, "fatol": fatol, "initial_simplex": simplex}
+    if maxfev is not None:
+        options["maxfev"] = maxfev
+    found = minimize(function, simplex[0], method="Nelder-Mead", bounds=list(bounds), options=options)
+    return found.x, float(found.fun), int(found.nfev)
+
+
+def unsolved_as_infinite(distances: np.ndarray) -> np.ndarray:
+    """Distances with those of models that could not be solved (NaN) set to +inf."""
     return np.where(np.isnan(distances), np.inf, distances)

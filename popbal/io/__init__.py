@@ -1,7 +1,9 @@
-"""File formats: atomic writes, VTU files, stored fields, time series.
+"""File formats: atomic writes, VTU files, stored fields, time series, the files of a result.
 
-Run files (:mod:`popbal.io.runfile`), stored states (:mod:`popbal.io.state_storage`)
-and the result writers build on the solvers, so they are imported from their modules.
+A result's files (:mod:`popbal.io.result_files`, :mod:`popbal.io.intruder_outputs`) are
+written by the results themselves (:meth:`popbal.SegregationResult.write`); run files
+(:mod:`popbal.io.runfile`) and stored states (:mod:`popbal.io.state_storage`) build on the
+solvers. All of these are imported from their modules.
 """
 
 from popbal.io.atomic import atomic_path, write_atomic, write_text_atomic

@@ -1,82 +1,82 @@
-"""The files written for intruder runs: one VTU per size, a figure and ``summary.json``.
+"""The files of intruder densities: one VTU per size, one figure and the summary that names them.
 
-Write a result's files with :func:`popbal.results.write_results`, which builds the per-size
-entries and velocities from the result and calls :func:`write_intruder_outputs`; call that
-directly for densities that are no solver result (the marker histograms of ``popbal lagrangian``).
+:func:`intruder_files` describes them from plain densities and velocities on a grid; the
+intruder results build those from themselves (:meth:`popbal.SegregationResult.write`), the
+marker runs from their histograms (:meth:`popbal.LagrangianIntruder.write`), and
+:func:`popbal.io.result_files.write_result_files` writes them.
 """
 
 from __future__ import annotations
 
-import json
-import os
-from collections.abc import Sequence
-from pathlib import Path
+from collections.abc import Mapping, Sequence
+from functools import partial
 from typing import Any
 
 import numpy as np
 
-from popbal.fields.kinematic import KinematicField
-from popbal.io.atomic import write_text_atomic
-from popbal.io.vtk import write_grid_vtu
+from popbal.fields.grid import RectilinearGrid
+from popbal.io.result_files import FigureFile, ResultFiles, VtuFile
 from popbal.plotting import plot_density_panels
 from popbal.statistics import density_summary
 
 
 def size_label(size_ratio: float) -> str:
-    """File-name label of a size ratio: 3.4 → ``s3p4``."""
+    """File-name label of a size ratio: 3.4 → ``s3p4``.
+
+    >>> size_label(3.4), size_label(12.0)
+    ('s3p4', 's12')
+    """
     return "s" + f"{size_ratio:g}".replace(".", "p")
 
 
-def write_intruder_outputs(
-    out_dir: str | os.PathLike,
-    field: KinematicField,
+def intruder_files(
+    grid: RectilinearGrid,
     size_ratios: Sequence[float],
     densities: Sequence[np.ndarray],
     velocities: Sequence[tuple[np.ndarray, np.ndarray]],
-    per_size: Sequence[dict[str, Any]],
-    metadata: dict[str, Any],
+    per_size: Sequence[Mapping[str, Any]],
+    metadata: Mapping[str, Any],
     *,
     title: str,
     stem: str,
-) -> dict[str, Any]:
-    """Write ``<stem>_<size>.vtu`` per size, ``<stem>.png`` and ``summary.json`` into ``out_dir``.
+) -> ResultFiles:
+    """``<stem>_<size>.vtu`` per size, ``<stem>.png`` and the summary, not yet written.
 
     Parameters
     ----------
+    grid : RectilinearGrid
+        The grid of the densities.
+    size_ratios : sequence of float
+        Intruder sizes s/s̄.
     densities : sequence of ndarray, each (nx, nz)
         Position densities, 1/m².
     velocities : sequence of (u_x, u_z)
         Cell-centred intruder velocity ``ū + û``, m/s.
-    per_size : sequence of dict
+    per_size : sequence of mapping
         Extra per-size entries for the summary and the VTU metadata (residual, solve time,
         error estimate, ...).
-    metadata : dict
+    metadata : mapping
         Run configuration and versions (see :func:`popbal.io.metadata.run_metadata`).
+    title : str
+        Figure title prefix; each panel adds ``, s/s̄ = <size>``.
+    stem : str
+        File-name stem.
 
     Returns
     -------
-    dict
-        The summary that was written.
+    ResultFiles
+        Its summary holds ``sizes`` (per size: ``size_ratio``, the peak and spread of
+        :func:`popbal.statistics.density_summary` in m, ``per_size``'s entries and the ``vtk``
+        file name), ``figure`` and the entries of ``metadata``.
     """
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    grid = field.grid
-    sizes = []
+    mask = grid.mask.astype(float)
+    vtu, sizes = [], []
     for ratio, density, (vx, vz), extra in zip(size_ratios, densities, velocities, per_size):
-        vtu = write_grid_vtu(
-            out / f"{stem}_{size_label(ratio)}.vtu",
-            grid,
-            {"density": density, "intruder_velocity_x": vx, "intruder_velocity_z": vz, "mask": grid.mask.astype(float)},
-            metadata={**metadata, "size_ratio": float(ratio), **extra},
-        )
-        sizes.append({"size_ratio": float(ratio), **density_summary(grid, density), **extra, "vtk": vtu.name})
-    figure = plot_density_panels(
-        out / f"{stem}.png",
-        grid,
-        densities,
-        [f"{title}, s/s̄ = {r:g}" for r in size_ratios],
-        velocities,
-    )
-    summary = {"sizes": sizes, "figure": figure.name, **metadata}
-    write_text_atomic(out / "summary.json", json.dumps(summary, indent=2) + "\n")
-    return summary
+        name = f"{stem}_{size_label(ratio)}.vtu"
+        cells = {"density": density, "intruder_velocity_x": vx, "intruder_velocity_z": vz, "mask": mask}
+        vtu.append(VtuFile(name, grid, cells, {**metadata, "size_ratio": float(ratio), **extra}))
+        sizes.append({"size_ratio": float(ratio), **density_summary(grid, density), **extra, "vtk": name})
+    titles = [f"{title}, s/s̄ = {r:g}" for r in size_ratios]
+    draw = partial(plot_density_panels, grid=grid, densities=list(densities), titles=titles, velocities=list(velocities))
+    figure = FigureFile(f"{stem}.png", draw)
+    return ResultFiles(vtu, [figure], {"sizes": sizes, "figure": figure.name, **metadata})

@@ -143,7 +143,7 @@ def advance_markers(
     seed : int
         Seed of the run (≥ 0).
     ito_correction : bool
-        Add the drift ``∇D`` (``consistent`` scheme) or not (``paper``).
+        Add the drift ``∇D`` (``consistent`` noise scheme) or not (``paper``).
     """
     n = positions.shape[0]
     for block in numba.prange((n + BLOCK - 1) // BLOCK):

@@ -22,8 +22,9 @@ evaluated at the advected point.
 
 from __future__ import annotations
 
+import os
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 from dataclasses import field as dataclass_field
 from typing import Any, Literal, get_args
@@ -33,19 +34,22 @@ from tqdm.auto import tqdm
 
 from popbal.checks import require_choice, require_finite, require_positive
 from popbal.closures import DEFAULT_CORRELATION_TIME, SegregationClosure, SegregationModel, StressScaling, resolve_model
-from popbal.errors import InputError
+from popbal.errors import InputError, InputTypeError
 from popbal.fields.grid import RectilinearGrid
 from popbal.fields.kinematic import KinematicField, require_field
+from popbal.io.metadata import run_metadata
+from popbal.io.result_files import write_result_files
 from popbal.lagrangian.kernels import advance_markers
+from popbal.lagrangian.outputs import marker_files
 from popbal.lagrangian.random import START_STREAM, stream_uniforms
 from popbal.lagrangian.tables import MarkerTables
 
 #: The two noise schemes and the Eulerian closure each one matches.
-Scheme = Literal["paper", "consistent"]
-SCHEMES: tuple[str, ...] = get_args(Scheme)
+NoiseScheme = Literal["paper", "consistent"]
+NOISE_SCHEMES: tuple[str, ...] = get_args(NoiseScheme)
 MATCHED_CLOSURE = {"paper": "ito", "consistent": "fick"}
 
-#: Default step of the consistent scheme, s.
+#: Default step of the consistent noise scheme, s.
 DEFAULT_CONSISTENT_DT = 0.01
 #: Number of kernel calls a run is split into (progress updates).
 PROGRESS_CHUNKS = 50
@@ -60,7 +64,8 @@ class LagrangianIntruder:
     field : KinematicField
     size_ratio : float
         s/s̄.
-    scheme : {"paper", "consistent"}
+    noise_scheme : {"paper", "consistent"}
+        The noise scheme (module docstring).
     params : SegregationModel
         The Eulerian equivalent: ``params.closure`` is the matched closure and
         ``params.tau`` the correlation time of the noise (``Δt/2`` for ``paper``),
@@ -79,7 +84,7 @@ class LagrangianIntruder:
 
     field: KinematicField
     size_ratio: float
-    scheme: str
+    noise_scheme: str
     params: SegregationModel
     dt: float
     seed: int
@@ -132,6 +137,60 @@ class LagrangianIntruder:
         counts, _, _ = np.histogram2d(points[:, 0], points[:, 1], bins=(x_edges, z_edges))
         return counts / (count * np.outer(np.diff(x_edges), np.diff(z_edges)))
 
+    def write(
+        self, folder: str | os.PathLike, metadata: Mapping[str, Any] | None = None, *, title: str | None = None, stem: str | None = None
+    ) -> dict[str, Any]:
+        """Write the histogram at ``t_end`` as an intruder density: :meth:`write_runs` for this run alone."""
+        return LagrangianIntruder.write_runs([self], folder, metadata, title=title, stem=stem)
+
+    @staticmethod
+    def write_runs(
+        runs: Sequence[LagrangianIntruder],
+        folder: str | os.PathLike,
+        metadata: Mapping[str, Any] | None = None,
+        *,
+        title: str | None = None,
+        stem: str | None = None,
+    ) -> dict[str, Any]:
+        """Write marker runs of one size each as the files of an intruder result; returns the summary.
+
+        ``<stem>_<size>.vtu`` per run (the :meth:`histogram` on the field's grid, 1/m², and the
+        intruder velocity, m/s), ``<stem>.png`` and ``summary.json``, as
+        :meth:`popbal.SegregationResult.write` writes them; ``popbal lagrangian`` writes its runs so.
+        Each size's summary entry holds ``size_ratio``, the peak and spread of the histogram (m),
+        ``n_markers``, ``n_steps``, ``solve_time_s`` (s), ``marker_steps_per_second`` and the
+        name of its ``vtk`` file.
+
+        Parameters
+        ----------
+        runs : sequence of LagrangianIntruder
+            The runs, on one field (the first run's).
+        folder : path-like
+            Output folder, created if missing.
+        metadata : mapping, optional
+            Run configuration and versions (:func:`popbal.io.metadata.run_metadata`); by
+            default an empty configuration and the field's provenance.
+        title : str, optional
+            Figure title prefix; ``"<noise scheme> markers after <t_end> s"`` of the first run by default.
+        stem : str, optional
+            File-name stem; ``lagrangian`` by default.
+
+        Returns
+        -------
+        dict
+            The summary that was written.
+
+        Raises
+        ------
+        InputTypeError
+            If ``runs`` is empty or holds anything but :class:`LagrangianIntruder` runs.
+        """
+        runs = list(runs)
+        if not runs or not all(isinstance(run, LagrangianIntruder) for run in runs):
+            raise InputTypeError(f"write_runs writes LagrangianIntruder runs only, got {[type(run).__name__ for run in runs]}")
+        record = dict(metadata) if metadata is not None else run_metadata({}, runs[0].field.metadata)
+        return write_result_files(folder, marker_files(runs, record, title=title, stem=stem))
+
 
 def initial_positions(field: KinematicField, initial: str | np.ndarray, n_markers: int, seed: int) -> np.ndarray:
     """Starting positions ``(n, 2)`` (m): ``"uniform"`` over the active cells, or given positions checked.
@@ -172,9 +231,9 @@ def require_inside(grid: RectilinearGrid, positions: np.ndarray, name: str) -> N
         )
 
 
-def _scheme_timing(scheme: str, dt: float | None, tau: float | None) -> tuple[float, float]:
+def _noise_timing(noise_scheme: str, dt: float | None, tau: float | None) -> tuple[float, float]:
     """Validated ``(dt, τ)``: for ``paper`` the noise has ``τ = Δt/2``, so one of them fixes the other."""
-    if scheme == "consistent":
+    if noise_scheme == "consistent":
         step = DEFAULT_CONSISTENT_DT if dt is None else require_positive("dt", dt)
         return step, DEFAULT_CORRELATION_TIME if tau is None else require_positive("tau", tau)
     if dt is None:
@@ -183,7 +242,7 @@ def _scheme_timing(scheme: str, dt: float | None, tau: float | None) -> tuple[fl
     step = require_positive("dt", dt)
     if tau is not None and not np.isclose(require_positive("tau", tau), step / 2, rtol=1e-12):
         raise InputError(
-            f"the paper scheme's kicks have correlation time tau = dt/2 = {step / 2:g} s, but tau = {tau!r} "
+            f"the paper noise scheme's kicks have correlation time tau = dt/2 = {step / 2:g} s, but tau = {tau!r} "
             "was given; pass only one of dt and tau"
         )
     return step, step / 2
@@ -195,7 +254,7 @@ def lagrangian_intruder(
     n_markers: int = 200_000,
     t_end: float = 100.0,
     dt: float | None = None,
-    scheme: Scheme = "paper",
+    noise_scheme: NoiseScheme = "paper",
     seed: int = 0,
     c: float | None = None,
     tau: float | None = None,
@@ -222,7 +281,7 @@ def lagrangian_intruder(
     dt : float, optional
         Time step, s. Default: 0.01 s for ``consistent``; ``2 τ`` for ``paper``
         (2e-3 s with the default τ), whose kicks have correlation time ``Δt/2``.
-    scheme : {"paper", "consistent"}
+    noise_scheme : {"paper", "consistent"}
         Noise scheme (module docstring); matches ``ito`` (τ = Δt/2) or ``fick``.
     seed : int
         Seed (≥ 0). Results are identical for a seed whatever the thread count.
@@ -241,7 +300,7 @@ def lagrangian_intruder(
         Segregation closure; :data:`popbal.closures.DEFAULT_SEGREGATION` by default.
     model : SegregationModel, optional
         Every physical choice at once, instead of ``c``, ``tau``, ``scaling`` and
-        ``segregation``; its closure must be the one ``scheme`` matches (``ito``
+        ``segregation``; its closure must be the one ``noise_scheme`` matches (``ito``
         for ``paper``, ``fick`` for ``consistent``).
     progress : bool
         Show a tqdm progress bar.
@@ -251,17 +310,17 @@ def lagrangian_intruder(
     LagrangianIntruder
     """
     field = require_field(field)
-    require_choice("scheme", scheme, SCHEMES)
-    matched = MATCHED_CLOSURE[scheme]
+    require_choice("noise_scheme", noise_scheme, NOISE_SCHEMES)
+    matched = MATCHED_CLOSURE[noise_scheme]
     if model is not None:
         model = resolve_model(model, c=c, tau=tau, scaling=scaling, segregation=segregation)
         if model.closure != matched:
             raise InputError(
-                f"the {scheme!r} markers sample the {matched!r} closure, but the model has closure={model.closure!r}; "
-                f"use dataclasses.replace(model, closure={matched!r}) or the other scheme"
+                f"the {noise_scheme!r} markers sample the {matched!r} closure, but the model has closure={model.closure!r}; "
+                f"use dataclasses.replace(model, closure={matched!r}) or the other noise scheme"
             )
         tau = model.tau
-    step, correlation = _scheme_timing(scheme, dt, tau)
+    step, correlation = _noise_timing(noise_scheme, dt, tau)
     if model is None:
         params = resolve_model(c=c, tau=correlation, closure=matched, scaling=scaling, segregation=segregation)
     else:
@@ -275,7 +334,7 @@ def lagrangian_intruder(
     snapshot_steps = _snapshot_steps(snapshot_times, t_end, n_steps)
 
     tables = MarkerTables.intruder(field, size_ratio, params)
-    ito_correction = scheme == "consistent"
+    ito_correction = noise_scheme == "consistent"
     snapshots = []
     done = 0
     start = time.perf_counter()
@@ -303,7 +362,7 @@ def lagrangian_intruder(
     return LagrangianIntruder(
         field=field,
         size_ratio=float(size_ratio),
-        scheme=scheme,
+        noise_scheme=noise_scheme,
         params=params,
         dt=step,
         seed=seed,

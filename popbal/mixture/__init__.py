@@ -8,12 +8,14 @@ fluxes for every closure (:mod:`~popbal.mixture.exchange`, compiled face loops i
 :mod:`~popbal.mixture.krylov`, :mod:`~popbal.mixture.steady`), implicit time
 stepping (:mod:`~popbal.mixture.transient`), checkpoints and restarts
 (:mod:`~popbal.mixture.checkpoint`) and the py-pde equation
-(:mod:`~popbal.mixture.pypde`) → the local size distribution and its d10/d50/d90
+(:mod:`~popbal.mixture.pypde`), steady states on adapted grids
+(:mod:`~popbal.mixture.adaptive`) → the local size distribution and its d10/d50/d90
 (:mod:`~popbal.mixture.distribution`) and outputs (:mod:`~popbal.mixture.outputs`).
 Exact zero-flux column states for tests: :mod:`~popbal.mixture.column`.
 """
 
 from popbal.errors import ConvergenceError
+from popbal.mixture.adaptive import adaptive_steady_mixture
 from popbal.mixture.checkpoint import CheckpointMismatch
 from popbal.mixture.distribution import LocalDistribution
 from popbal.mixture.exchange import DIFFUSION_OPTIONS, MixtureExchange
@@ -36,6 +38,7 @@ __all__ = [
     "MixtureState",
     "NewtonProgress",
     "SizeClasses",
+    "adaptive_steady_mixture",
     "evolve_mixture",
     "harmonic_mean_size",
     "mean_size",

@@ -1,14 +1,17 @@
-"""Error estimates of steady class maps from a second resolution (Richardson)."""
+"""Error estimates of steady class maps and of the mean-size map from a second resolution (Richardson)."""
 
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import asdict, dataclass
 
 import numpy as np
 
 from popbal.fields.kinematic import KinematicField
+from popbal.fields.remap import remap_density
 from popbal.mixture.results import MixtureComposition
 from popbal.numerics.accuracy import ErrorEstimate, richardson_estimate, second_resolution_field
+from popbal.numerics.grid_design import pair_estimate
 
 
 def class_density(state: MixtureComposition, k: int) -> np.ndarray:
@@ -41,3 +44,75 @@ def mixture_error_estimates(
         richardson_estimate(fine.field.grid, class_density(fine, k), coarse.field.grid, class_density(coarse, k), order=order, of=which)
         for k in range(state.phi.shape[-1])
     ]
+
+
+def class_pair_estimates(fine: MixtureComposition, coarse: MixtureComposition, order: float) -> list[ErrorEstimate]:
+    """Richardson estimate of every class map of ``fine`` from a pair of grids (``coarse``: every other edge of ``fine``'s).
+
+    The fine solve's distance from its Picard fixed point (``info["picard_error"]``, L1, if reported) is added to each L1.
+
+    Parameters
+    ----------
+    fine, coarse : MixtureComposition
+        The same problem solved on a grid and on the grid twice as coarse.
+    order : float
+        Convergence order of the scheme.
+    """
+    iteration = float(fine.info.get("picard_error", 0.0) or 0.0)
+    fine_grid, coarse_grid = fine.field.grid, coarse.field.grid
+    return [
+        pair_estimate(fine_grid, class_density(fine, k), coarse_grid, class_density(coarse, k), order, iteration)
+        for k in range(fine.phi.shape[-1])
+    ]
+
+
+@dataclass(frozen=True)
+class SizeMapEstimate:
+    """Estimated error of the local harmonic-mean-size map ``s̄_H(x, z)`` of a steady mixture.
+
+    Attributes
+    ----------
+    l1 : float
+        ``∫ |s̄_H − s̄_H,exact| dA``, estimated on the coarser grid of the pair (size unit · m²).
+    relative : float
+        ``l1`` over the map's own variation ``∫ |s̄_H − ⟨s̄_H⟩| dA`` (dimensionless; 0 for a uniform map):
+        the error relative to the segregation the map shows, not to the size itself.
+    order, ratio : float
+        Convergence order assumed, and the refinement ratio of the pair.
+    quantity : str
+        The map estimated.
+    """
+
+    l1: float
+    relative: float
+    order: float
+    ratio: float
+    quantity: str = "harmonic_mean_size"
+
+    def as_dict(self) -> dict[str, float | str]:
+        """Plain dictionary (for ``summary.json``)."""
+        return asdict(self)
+
+
+def size_map_estimate(fine: MixtureComposition, coarse: MixtureComposition, order: float, ratio: float = 2.0) -> SizeMapEstimate:
+    """Richardson estimate of ``fine``'s harmonic-mean-size map from ``coarse``, ``|m_h − m_rh| / (r^p − 1)``.
+
+    The fine map is averaged over each coarse cell (:func:`popbal.fields.remap.remap_density`) and compared there.
+
+    Parameters
+    ----------
+    fine, coarse : MixtureComposition
+        The same problem on a grid and on one ``ratio`` times coarser that its cells subdivide.
+    order : float
+        Convergence order of the scheme.
+    ratio : float
+        Spacing ratio of the pair.
+    """
+    fine_grid, coarse_grid = fine.field.grid, coarse.field.grid
+    fine_map = np.where(fine_grid.mask, fine.harmonic_mean_size, 0.0)
+    coarse_map = np.where(coarse_grid.mask, coarse.harmonic_mean_size, 0.0)
+    on_coarse = remap_density(fine_map, fine_grid.x_edges, fine_grid.z_edges, coarse_grid.x_edges, coarse_grid.z_edges)
+    l1 = coarse_grid.integrate(np.abs(on_coarse - coarse_map)) / (ratio**order - 1.0)
+    mean = fine_grid.integrate(fine_map) / fine_grid.integrate(np.ones(fine_grid.shape))
+    variation = fine_grid.integrate(np.abs(fine_map - mean))
+    return SizeMapEstimate(float(l1), float(l1 / variation) if variation > 0 else 0.0, float(order), float(ratio))

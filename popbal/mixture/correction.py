@@ -20,54 +20,146 @@ as a rate out of the donor cell (:func:`popbal.operator.correction.capped_donor_
 the same definition as the intruder's).
 The common drift W of each face is still the root of the balance
 ``Σ_k F_k = p̄ S_L − q̄ S_U`` (the frozen terms shift it; the root stays unique).
+The corrected steady state is the fixed point ``φ = φ*``.
 
-**Picard iteration.** ``φ_{n+1}`` is the steady state of the exchange with the
-correction frozen at ``φ*_n``, solved by the Newton method of
-:mod:`popbal.mixture.newton` from ``φ_n`` (early steps to a looser residual);
-``φ*_{n+1}`` is the Anderson combination of the recent steady states
-(:class:`popbal.numerics.acceleration.AndersonMixing`, kept positive: it only sets
-the frozen coefficients). The donor rates carry the ratio of neighbouring values,
-so information travels about one cell per step where the correction is large, and
-the iteration can contract slowly (factors of 0.9–0.99 on coarse grids at
-τ = 1 ms, 0.3 on fine ones). It therefore stops on the *estimated distance* to
-the fixed point, ``change · ρ / (1 − ρ)`` with ρ the observed contraction
-(:func:`popbal.numerics.acceleration.fixed_point_distance`), not on the change
-itself, which would understate it up to a hundredfold.
+**Newton on the corrected system** (:data:`DEFAULT_ITERATION`). Every Newton step
+freezes the correction at the current iterate, so its residual is that of the
+corrected scheme itself, and its Jacobian is the linearised corrected scheme: the
+exponentially fitted coefficients plus the slopes of the capped correction in the
+two cell values (:func:`popbal.operator.correction.capped_correction_slopes`: the
+central minus the fitted coefficients where the cap is idle), with the
+dependence of the correction on W and μ neglected. GMRES is preconditioned with
+the class-block LU of the frozen, non-negative coefficients
+(:meth:`popbal.mixture.newton.MixtureNewton.update`), to the loose
+:data:`CORRECTED_FORCING`. The iteration starts from the exponentially fitted
+state solved to :attr:`CorrectedIteration.start_tolerance`, contracts about
+tenfold every 1.5 steps on fine and coarse grids alike (8 steps for 8 classes on
+124 × 25, where the Picard iteration below took 174) and stops when the estimated L1 distance of
+the iterate from the fixed point is below ``picard_tolerance``; the correction is
+then frozen at the last iterate, whose exchange is solved to the residual
+tolerance. From a rough start the steps are shortened to keep φ ≥ 0 and can
+crawl; after :data:`CORRECTED_NEWTON_STEPS` the iteration goes on by ``"picard"``
+from where it stands. The two older iterations are kept
+as :attr:`CorrectedIteration.method` for ``validation/mixture_solvers.py``, which
+measures them side by side: ``"defect"`` (the same loop with the frozen Jacobian:
+one Newton step per Picard step) and ``"picard"`` (each frozen exchange solved to
+a steady state, the next correction frozen at the Anderson combination of the
+recent states, :class:`popbal.numerics.acceleration.AndersonMixing`). Both
+contract only linearly, at the factor of the Picard map (0.3 on the default
+field, 0.9–0.99 on coarse grids at τ = 1 ms: the donor rates carry the ratio of
+neighbouring values, so information travels about one cell per step where the
+correction is large).
 
-**Why the result is a valid mixture.** Every frozen exchange has coefficients
-``a_k + α_k ≥ 0`` and ``b_k + β_k ≥ 0``, so Newton's non-negativity safeguard keeps
-``φ ≥ 0`` (nothing is clipped); each flux moves class k between two cells
-(class inventories exact); and W balances the classes against the bulk flux on
-every face, so ``Σ_k φ_k = 1`` is kept. At the fixed point ``φ = φ*`` and
-``W = W*``: where the cap is idle, the flux is the central one exactly. A class
-of vanishing inventory obeys the intruder's corrected scheme.
+**Why the result is a valid mixture.** The answer is always the steady state, to
+the residual tolerance, of one frozen exchange: every frozen exchange has
+coefficients ``a_k + α_k ≥ 0`` and ``b_k + β_k ≥ 0``, Newton's non-negativity
+safeguard keeps ``φ ≥ 0`` at every step (nothing is clipped); each flux moves
+class k between two cells (class inventories exact); and W balances the classes
+against the bulk flux on every face, so ``Σ_k φ_k = 1`` is kept. At the fixed point
+``φ = φ*`` and ``W = W*``: where the cap is idle, the flux is the central one
+exactly. A class of vanishing inventory obeys the intruder's corrected scheme.
+The reported ``error`` is the estimated L1 distance of the last iterate from the
+fixed point (:func:`popbal.numerics.acceleration.fixed_point_distance` of the
+steps), which bounds the answer's where the Picard map contracts, not the change
+of the last step, which would understate it up to a hundredfold where the
+iteration contracts slowly.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 from tqdm.auto import tqdm
 
+from popbal.errors import ConvergenceError, InputError
 from popbal.mixture.exchange import ExchangeState, MixtureExchange
 from popbal.mixture.newton import Iterate, MixtureNewton, NewtonProgress, steady_newton
 from popbal.numerics.acceleration import AndersonMixing, fixed_point_distance
-from popbal.operator.correction import CORRECTION_CAP, capped_donor_rates
+from popbal.operator.correction import CORRECTION_CAP, capped_correction_slopes, capped_donor_rates
 from popbal.operator.schemes import CentralDifferencing, ExponentialFitting, FaceData
 
-#: The Picard iteration stops when the estimated L1 distance of every class density from the fixed point
+#: The corrected iteration stops when the estimated L1 distance of every class density from the fixed point
 #: (:func:`popbal.numerics.acceleration.fixed_point_distance`) is below this.
 PICARD_TOLERANCE = 1e-4
-#: At most this many Picard steps.
+#: At most this many Picard steps (``"picard"``; the Newton iterations stop at the solve's ``max_iterations``).
 MAX_PICARD_STEPS = 400
-#: Relative residual to which the frozen-coefficient steady states are solved before the last one, at most,
-#: and as a fraction of the change of the previous step.
+#: GMRES tolerance of the Newton steps on the corrected system: their Jacobian is approximate (the
+#: correction's dependence on W and μ is left out), so they contract only linearly, about tenfold every 1.5
+#: steps (to 1e-10 of the fixed point in 14 steps on 124 × 25, 12 on 248 × 50:
+#: ``validation/results/mixture_solvers.md``), and a tighter linear solve would buy GMRES iterations only.
+CORRECTED_FORCING = 0.1
+#: Newton steps on the corrected system (``"newton"``) after which the iteration goes on by ``"picard"`` from where
+#: it stands (``steps`` then counts both). They take 5–8 on the default field and its coarse grid; from a rough
+#: start (the exponentially fitted state solved to 1e-4 only, 16 classes on 248 × 50) they are shortened to keep
+#: φ ≥ 0 and crawl (then 30 Newton + 4 Picard steps)
+#: (``validation/results/mixture_solvers.md``, whose Picard rows also show that the Picard distance estimate
+#: can understate the true distance).
+CORRECTED_NEWTON_STEPS = 30
+#: ``"picard"``: relative residual to which the frozen-coefficient steady states are solved before the last one,
+#: at most, and as a fraction of the change of the previous step.
 LOOSE_TOLERANCE = 1e-8
 INNER_FRACTION = 1e-3
 #: First pseudo-time step of each warm-started Newton solve, s (cut by four when a step would make φ < 0).
 WARM_STEP = 1e6
+#: Iterations of :class:`CorrectedIteration`.
+CORRECTED_METHODS = ("newton", "defect", "picard")
+
+
+@dataclass(frozen=True)
+class CorrectedIteration:
+    """How the corrected steady state is reached from a start.
+
+    Attributes
+    ----------
+    method : {"newton", "defect", "picard"}
+        Newton on the corrected system (the linearised correction in the Jacobian),
+        defect correction (the same loop with the frozen Jacobian), or the Picard
+        iteration of frozen steady states with Anderson mixing (module docstring).
+    start_tolerance : float
+        Relative residual to which the exponentially fitted start is solved (≥ the
+        solve's residual tolerance; the start only needs to be near the answer).
+    coarse_start : bool
+        When the error estimate solves the grid twice as coarse, solve it first and
+        start from its answer, prolonged (:func:`popbal.mixture.steady.prolonged`),
+        instead of from the exponentially fitted state.
+    """
+
+    method: str = "newton"
+    start_tolerance: float = 1e-6
+    coarse_start: bool = False
+
+    def __post_init__(self) -> None:
+        if self.method not in CORRECTED_METHODS:
+            raise InputError(f"method must be one of {CORRECTED_METHODS}, got {self.method!r}")
+        if not self.start_tolerance > 0:
+            raise InputError(f"start_tolerance must be > 0, got {self.start_tolerance!r}")
+
+
+#: The fastest in ``validation/mixture_solvers.py`` (``validation/results/mixture_solvers.md``).
+DEFAULT_ITERATION = CorrectedIteration()
+
+
+def _face_coefficients(exchange: MixtureExchange, phi: np.ndarray, drift: np.ndarray) -> tuple[np.ndarray, ...]:
+    """``a_c − a_e``, ``b_c − b_e`` and ``a_e + b_e`` (n_faces, N each, m/s) of fractions φ (N, n_cells) at common
+    drifts W (n_faces,, m/s), and φ's face values (exponential fitting ``e``, central differencing ``c``)."""
+    g = exchange.geometry
+    base, face_d, lower_d, upper_d = exchange.face_transport(phi)
+    faces = FaceData(
+        drift=base + drift[:, None],
+        face_diffusivity=face_d,
+        lower_diffusivity=lower_d,
+        upper_diffusivity=upper_d,
+        spacing=g.spacing[:, None],
+        lower_weight=g.lower_weight[:, None],
+    )
+    closure = exchange.params.closure
+    a_e, b_e = ExponentialFitting().coefficients(faces, closure)
+    a_c, b_c = CentralDifferencing().coefficients(faces, closure)
+    lower, upper = (values.T for values in g.gather(phi))
+    return a_c - a_e, b_c - b_e, a_e + b_e, lower, upper
 
 
 def exchange_correction(
@@ -80,22 +172,67 @@ def exchange_correction(
     difference between the central and the exponentially fitted flux of that drift
     (:func:`popbal.operator.correction.capped_donor_rates`) out of the donor cell.
     """
-    g = exchange.geometry
-    base, face_d, lower_d, upper_d = exchange.face_transport(state.phi)
-    faces = FaceData(
-        drift=base + state.drift[:, None],
-        face_diffusivity=face_d,
-        lower_diffusivity=lower_d,
-        upper_diffusivity=upper_d,
-        spacing=g.spacing[:, None],
-        lower_weight=g.lower_weight[:, None],
-    )
-    closure = exchange.params.closure
-    a_e, b_e = ExponentialFitting().coefficients(faces, closure)
-    a_c, b_c = CentralDifferencing().coefficients(faces, closure)
-    lower, upper = (values.T for values in g.gather(state.phi))
-    forward, backward, saturated = capped_donor_rates(a_c - a_e, b_c - b_e, a_e + b_e, lower, upper, cap)
+    forward, backward, saturated = capped_donor_rates(*_face_coefficients(exchange, state.phi, state.drift), cap)
     return (np.ascontiguousarray(forward), np.ascontiguousarray(backward)), saturated
+
+
+class CorrectedRefresh:
+    """Freezes the correction at each Newton iterate (a :class:`popbal.mixture.newton.Refresh`).
+
+    Returns the iterate re-evaluated with the correction frozen at it (whose
+    residual is the corrected scheme's) and the state that linearises the
+    corrected scheme: the same state with ``a + s_L − α`` and ``b + s_U − β``
+    (:func:`popbal.operator.correction.capped_correction_slopes`) for ``linearise``,
+    else the frozen state itself. Records the L1 change between frozen states.
+
+    Parameters
+    ----------
+    newton : MixtureNewton
+    cap : float
+    linearise : bool
+        Linearise the correction (Newton) or freeze it (defect correction).
+    tolerance : float
+        :attr:`converged` once the estimated L1 distance from the fixed point is below this.
+    """
+
+    def __init__(self, newton: MixtureNewton, cap: float, linearise: bool, tolerance: float) -> None:
+        self.newton, self.cap, self.linearise, self.tolerance = newton, cap, linearise, tolerance
+        self.history: list[float] = []
+        self.capped_fraction = 0.0
+        #: The last iterate returned (evaluated with the correction frozen at it).
+        self.last: Iterate | None = None
+        self._frozen: np.ndarray | None = None
+
+    def __call__(self, iterate: Iterate) -> tuple[Iterate, ExchangeState]:
+        exchange = self.newton.exchange
+        # the correction at φ with the common drift W of φ under the last correction (at the fixed point they agree)
+        phi, drift = iterate.phi, iterate.state.drift
+        extra_lower, extra_upper, total, lower, upper = _face_coefficients(exchange, phi, drift)
+        forward, backward, self.capped_fraction = capped_donor_rates(extra_lower, extra_upper, total, lower, upper, self.cap)
+        exchange.correction = (np.ascontiguousarray(forward), np.ascontiguousarray(backward))
+        state = exchange.evaluate(phi, drift)
+        if self._frozen is not None:
+            volume = exchange.geometry.volume
+            self.history.append(class_change(phi, self._frozen, volume, self.newton.inventories))
+        self._frozen = phi
+        self.last = Iterate(state, iterate.multipliers)
+        if not self.linearise:
+            return self.last, state
+        slope_lower, slope_upper = capped_correction_slopes(extra_lower, extra_upper, total, lower, upper, self.cap)
+        linear = dataclasses.replace(state, a=state.a - forward + slope_lower, b=state.b - backward + slope_upper)
+        return self.last, linear
+
+    @property
+    def converged(self) -> bool:
+        """Whether the observed contraction puts the last frozen state within :attr:`tolerance` of the fixed point."""
+        return fixed_point_distance(self.history)[1] < self.tolerance
+
+    def distance(self) -> float:
+        """Estimated L1 distance of the last frozen state from the fixed point (the last change if ρ is unknown)."""
+        if not self.history:
+            return 0.0
+        distance = fixed_point_distance(self.history)[1]
+        return distance if np.isfinite(distance) else self.history[-1]
 
 
 @dataclass
@@ -105,17 +242,18 @@ class PicardReport:
     Attributes
     ----------
     steps : int
-        Picard steps (frozen-correction Newton solves).
+        Picard steps (frozen-correction Newton solves), or Newton steps on the corrected system.
     change : float
         Largest L1 change of a class density in the last step (dimensionless).
     contraction : float
         Observed contraction factor of the iteration
         (:func:`popbal.numerics.acceleration.fixed_point_distance`; 1 if not yet observed).
     error : float
-        Estimated L1 distance of the last state from the fixed point,
-        ``change · ρ / (1 − ρ)`` (inf while ρ ≥ 1).
+        Estimated L1 distance of the answer from the fixed point (inf while ρ ≥ 1 for ``"picard"``).
     capped_fraction : float
         Fraction of face-class pairs where the cap was more than half used, last step.
+    method : str
+        The iteration that gave the answer (``"newton, then picard"`` after :data:`CORRECTED_NEWTON_STEPS`).
     newton_iterations : int
         Newton steps over all Picard steps.
     krylov_iterations : int
@@ -129,6 +267,7 @@ class PicardReport:
     contraction: float = 1.0
     error: float = np.inf
     capped_fraction: float = 0.0
+    method: str = ""
     newton_iterations: int = 0
     krylov_iterations: int = 0
     history: list[float] = field(default_factory=list)
@@ -143,46 +282,85 @@ def corrected_newton(
     newton: MixtureNewton,
     iterate: Iterate,
     *,
-    tol: float,
+    residual_tolerance: float,
     max_iterations: int,
     tolerance: float = PICARD_TOLERANCE,
     max_steps: int = MAX_PICARD_STEPS,
     cap: float = CORRECTION_CAP,
+    method: str = DEFAULT_ITERATION.method,
     progress: bool = False,
     callback: Callable[[NewtonProgress], None] | None = None,
 ) -> tuple[Iterate, PicardReport]:
-    """Picard iteration of frozen-correction steady states from the exponentially fitted steady ``iterate``.
+    """The corrected steady state from a start ``iterate`` (the exponentially fitted state, or near the answer).
 
-    ``tol`` and ``max_iterations`` are those of each Newton solve; ``progress``
-    shows a tqdm bar of the Picard steps. Leaves the
-    last frozen correction in ``newton.exchange.correction``; the returned
-    iterate is the exact (to ``tol``) steady state of that exchange.
+    ``residual_tolerance`` and ``max_iterations`` are those of each Newton solve,
+    ``tolerance`` the L1 distance from the fixed point at which the iteration
+    stops, ``method`` one of :data:`CORRECTED_METHODS`; ``progress`` shows a tqdm
+    bar. Leaves the last frozen correction in ``newton.exchange.correction``; the
+    returned iterate is the exact (to ``residual_tolerance``) steady state of that exchange.
     """
-    exchange = newton.exchange
-    volume = exchange.geometry.volume
-    report = PicardReport()
-    mixing = AndersonMixing()
-    bar = tqdm(total=max_steps, disable=not progress, desc="steady mixture (correction)", unit="step")
+    if method not in CORRECTED_METHODS:
+        raise InputError(f"method must be one of {CORRECTED_METHODS}, got {method!r}")
+    report = PicardReport(method=method)
 
-    def solve(start: Iterate, target: float) -> Iterate:
+    def solve(start: Iterate, target: float, steps: int = max_iterations, **options) -> Iterate:
         solved, newton_report = steady_newton(
-            newton,
-            start.phi,
-            initial_step=WARM_STEP,
-            tol=target,
-            max_iterations=max_iterations,
-            multipliers=start.multipliers,
-            callback=callback,
-        )
+            newton, start.phi, initial_step=WARM_STEP, residual_tolerance=target, max_iterations=steps,
+            multipliers=start.multipliers, drift=start.state.drift, callback=callback, **options,
+        )  # fmt: skip
         report.newton_iterations += newton_report.iterations
         report.krylov_iterations += newton_report.krylov_iterations
         return solved
 
-    frozen, inner = iterate.state, tol
+    if method == "picard":
+        return _picard(newton, iterate, solve, report, residual_tolerance, tolerance, max_steps, cap, progress)
+    refresh = CorrectedRefresh(newton, cap, linearise=method == "newton", tolerance=tolerance)
+    steps = min(max_iterations, CORRECTED_NEWTON_STEPS) if method == "newton" else max_iterations
+    try:
+        iterate = solve(
+            iterate, residual_tolerance, steps, refresh=refresh, polish=False, progress=progress, forcing=CORRECTED_FORCING
+        )  # fmt: skip
+    except ConvergenceError:
+        if refresh.last is None or method != "newton":
+            raise
+        report.newton_iterations = report.steps = len(refresh.history)
+        report.method = "newton, then picard"
+        return _picard(newton, refresh.last, solve, report, residual_tolerance, tolerance, max_steps, cap, progress)
+    report.steps = report.newton_iterations
+    # the answer: the steady state of the correction frozen at the last iterate, to the full tolerance
+    frozen = iterate.phi
+    iterate = solve(iterate, residual_tolerance)
+    volume = newton.exchange.geometry.volume
+    report.history = refresh.history
+    report.change = refresh.history[-1] if refresh.history else class_change(iterate.phi, frozen, volume, newton.inventories)
+    report.contraction = fixed_point_distance(refresh.history)[0]
+    # the answer G(φ_n) is nearer the fixed point than φ_n where the Picard map G contracts
+    report.error = refresh.distance()
+    report.capped_fraction = refresh.capped_fraction
+    return iterate, report
+
+
+def _picard(
+    newton: MixtureNewton,
+    iterate: Iterate,
+    solve: Callable[..., Iterate],
+    report: PicardReport,
+    residual_tolerance: float,
+    tolerance: float,
+    max_steps: int,
+    cap: float,
+    progress: bool,
+) -> tuple[Iterate, PicardReport]:
+    """``"picard"``: frozen-correction steady states, the next correction frozen at their Anderson combination."""
+    exchange = newton.exchange
+    volume = exchange.geometry.volume
+    mixing = AndersonMixing()
+    bar = tqdm(total=max_steps, disable=not progress, desc="steady mixture (correction)", unit="step")
+    frozen, inner = iterate.state, residual_tolerance
     while report.steps < max_steps:
         exchange.correction, report.capped_fraction = exchange_correction(exchange, frozen, cap)
         # early steps only need to be solved to a fraction of the change they make
-        inner = max(tol, min(LOOSE_TOLERANCE, INNER_FRACTION * report.change))
+        inner = max(residual_tolerance, min(LOOSE_TOLERANCE, INNER_FRACTION * report.change))
         iterate = solve(iterate, inner)
         report.steps += 1
         residual = iterate.phi - frozen.phi
@@ -197,6 +375,6 @@ def corrected_newton(
         accelerated = np.maximum(mixing.next_input(iterate.phi, residual), np.finfo(float).tiny)
         frozen = exchange.evaluate(accelerated, iterate.state.drift)
     bar.close()
-    if inner > tol:  # the answer is the steady state of the last correction, to the full tolerance
-        iterate = solve(iterate, tol)
+    if inner > residual_tolerance:  # the answer is the steady state of the last correction, to the full tolerance
+        iterate = solve(iterate, residual_tolerance)
     return iterate, report

@@ -5,12 +5,15 @@ from __future__ import annotations
 import os
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from popbal.fields.grid import RectilinearGrid
-from popbal.mixture.results import MixtureComposition
 from popbal.plotting import new_figure, save_figure
+
+if TYPE_CHECKING:  # the results write their files with these maps (popbal.mixture.outputs)
+    from popbal.mixture.results import MixtureComposition
 
 #: Passing fractions of the local size maps: d10, d50, d90.
 QUANTILES = (0.1, 0.5, 0.9)

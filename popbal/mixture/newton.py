@@ -25,6 +25,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 from tqdm.auto import tqdm
@@ -167,21 +168,32 @@ class MixtureNewton:
             return None
         return self._preconditioner
 
-    def update(self, state: ExchangeState, equations: np.ndarray, inverse_step: float, rtol: float) -> tuple[np.ndarray, np.ndarray, int]:
+    def update(
+        self,
+        state: ExchangeState,
+        equations: np.ndarray,
+        inverse_step: float,
+        rtol: float,
+        jacobian: ExchangeState | None = None,
+    ) -> tuple[np.ndarray, np.ndarray, int]:
         """Newton update ``(δ, δλ)`` for the cell equations (N, n_cells, m²/s) and its GMRES iterations.
 
         ``equations`` are the residuals of the equations being solved, including
-        the multiplier term ``−λ V``. If a reused preconditioner lets GMRES fail,
-        it is refactorised and the solve repeated.
+        the multiplier term ``−λ V``. The Jacobian products use the coefficients of
+        ``jacobian`` (default ``state``; :mod:`popbal.mixture.correction` passes the
+        linearised corrected scheme), the preconditioner always those of ``state``
+        (non-negative: an M-matrix per class). If a reused preconditioner lets GMRES
+        fail, it is refactorised and the solve repeated.
         """
         start = time.perf_counter()
         excess = -self.inventory_excess(state.phi)
+        linear = state if jacobian is None else jacobian
         reused = self._reusable()
-        system = NewtonSystem(self.exchange, state, inverse_step, reused or self._refactorise(state, inverse_step), self.workspace)
+        system = NewtonSystem(self.exchange, linear, inverse_step, reused or self._refactorise(state, inverse_step), self.workspace)
         delta, multipliers, report = system.solve(-equations, excess, rtol, MAX_KRYLOV_ITERATIONS)
         total = report.iterations
         if reused is not None and not report.converged:
-            system = NewtonSystem(self.exchange, state, inverse_step, self._refactorise(state, inverse_step), self.workspace)
+            system = NewtonSystem(self.exchange, linear, inverse_step, self._refactorise(state, inverse_step), self.workspace)
             delta, multipliers, report = system.solve(-equations, excess, rtol, MAX_KRYLOV_ITERATIONS)
             total += report.iterations
         self._last_iterations = report.iterations
@@ -299,21 +311,45 @@ def _polish(
     return iterate, residual
 
 
+class Refresh(Protocol):
+    """A scheme that follows the iterate (:func:`popbal.mixture.correction.corrected_newton`'s correction).
+
+    Called with an iterate evaluated under the current scheme, it updates the scheme
+    at the iterate and returns the iterate evaluated under it and the state whose
+    coefficients linearise it; ``converged`` says when the scheme has settled enough
+    for the iteration to stop before the residual tolerance.
+    """
+
+    converged: bool
+
+    def __call__(self, iterate: Iterate) -> tuple[Iterate, ExchangeState]: ...
+
+
 def steady_newton(
     newton: MixtureNewton,
     phi: np.ndarray,
     *,
     initial_step: float,
-    tol: float,
+    residual_tolerance: float,
     max_iterations: int,
     progress: bool = False,
     multipliers: np.ndarray | None = None,
     callback: Callable[[NewtonProgress], None] | None = None,
+    refresh: Refresh | None = None,
+    forcing: float | None = None,
+    polish: bool = True,
+    drift: np.ndarray | None = None,
 ) -> tuple[Iterate, NewtonReport]:
     """Pseudo-transient Newton iteration from ``phi`` (N, n_cells) to the steady state.
 
     ``multipliers`` (N,) continue the inventory multipliers of an earlier run
-    (zero by default); ``callback`` is called after every accepted step.
+    (zero by default) and ``drift`` (n_faces,, m/s) its common drifts (a first guess
+    of the face balance); ``callback`` is called after every accepted step.
+    ``refresh`` makes the scheme follow the iterate (:class:`Refresh`): it is applied
+    to the start and to every accepted step, the residual is that of the refreshed
+    scheme, and the iteration also stops when ``refresh.converged``. ``forcing`` is
+    the GMRES tolerance of every step (default :func:`forcing_term` of the residual).
+    With ``polish``, plain Newton steps of the last scheme follow (:func:`_polish`).
 
     Returns
     -------
@@ -324,14 +360,15 @@ def steady_newton(
     Raises
     ------
     ConvergenceError
-        If ``tol`` is not reached in ``max_iterations`` steps.
+        If ``residual_tolerance`` is not reached in ``max_iterations`` steps.
     """
     exchange = newton.exchange
     volume = exchange.geometry.volume
     report = NewtonReport()
     start = time.perf_counter()
     start_multipliers = np.zeros(exchange.n_classes) if multipliers is None else np.asarray(multipliers, dtype=float)
-    iterate = Iterate(exchange.evaluate(phi), start_multipliers)
+    iterate = Iterate(exchange.evaluate(phi, drift), start_multipliers)
+    iterate, jacobian = refresh(iterate) if refresh is not None else (iterate, iterate.state)
     residual = iterate.relative_residual(volume)
     step = float(initial_step)
     bar = tqdm(total=max_iterations, disable=not progress, desc="steady mixture (Newton)", unit="step")
@@ -342,13 +379,16 @@ def steady_newton(
             callback(NewtonProgress(report.iterations, current_residual, dt, krylov, wall, current.phi, current.multipliers))
 
     try:
-        while residual > tol:
+        while residual > residual_tolerance and not (refresh is not None and refresh.converged):
             if report.iterations >= max_iterations:
                 raise ConvergenceError(
-                    f"the steady mixture did not converge in {max_iterations} Newton steps (relative residual {residual:.2e} > {tol:.0e})"
+                    f"the steady mixture did not converge in {max_iterations} Newton steps "
+                    f"(relative residual {residual:.2e} > {residual_tolerance:.0e})"
                 )
             inverse_step = 0.0 if step > INFINITE_STEP else 1.0 / step
-            delta, multipliers, krylov = newton.update(iterate.state, iterate.equations(volume), inverse_step, forcing_term(residual))
+            equations = iterate.equations(volume)
+            rtol = forcing_term(residual) if forcing is None else forcing
+            delta, multipliers, krylov = newton.update(iterate.state, equations, inverse_step, rtol, jacobian)
             report.krylov_iterations += krylov
             fraction = step_fraction(iterate.phi, delta)
             if fraction < MIN_STEP_FRACTION:
@@ -358,6 +398,7 @@ def steady_newton(
                 step /= 4.0
                 continue
             new = iterate.stepped(exchange, delta, multipliers, fraction)
+            new, jacobian = refresh(new) if refresh is not None else (new, new.state)
             new_residual = new.relative_residual(volume)
             report.iterations += 1
             report.history.append({"dt": step, "residual": new_residual, "krylov": krylov, "fraction": fraction})
@@ -366,7 +407,8 @@ def steady_newton(
             bar.update(1)
             bar.set_postfix(residual=f"{residual:.1e}", dt=f"{step:.1e}s")
             notify(iterate, residual, step, krylov)
-        iterate, residual = _polish(newton, iterate, residual, report, notify)
+        if polish:
+            iterate, residual = _polish(newton, iterate, residual, report, notify)
     finally:
         bar.close()
     report.residual = residual

@@ -1,23 +1,24 @@
-"""The files written for a mixture run: one VTU, PNG maps and ``summary.json``.
+"""The files of a mixture result: one VTU, PNG maps and the summary that names them.
 
-Write a result's files with :func:`popbal.results.write_results`, which builds the solver
-summary from the result and calls :func:`write_mixture_outputs`.
+:meth:`popbal.SegregationResult.write` of every mixture result describes them with
+:func:`mixture_files` and :func:`popbal.io.result_files.write_result_files` writes them. The
+result classes are named for the type checker only: they import this module.
 """
 
 from __future__ import annotations
 
-import json
 import math
-import os
-from pathlib import Path
-from typing import Any
+from collections.abc import Mapping
+from functools import partial
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from popbal.io.atomic import write_text_atomic
-from popbal.io.vtk import write_grid_vtu
+from popbal.io.result_files import FigureFile, ResultFiles, VtuFile
 from popbal.mixture.maps import QUANTILES, plot_class_fractions, plot_mean_sizes, plot_size_quantiles
-from popbal.mixture.results import MixtureComposition
+
+if TYPE_CHECKING:
+    from popbal.mixture.results import MixtureComposition
 
 
 def _json_ready(value: Any) -> Any:
@@ -53,29 +54,25 @@ def composition_summary(composition: MixtureComposition) -> dict[str, Any]:
     }
 
 
-def write_mixture_outputs(
-    out_dir: str | os.PathLike,
+def mixture_files(
     composition: MixtureComposition,
-    solver: dict[str, Any],
-    metadata: dict[str, Any],
+    metadata: Mapping[str, Any],
     *,
     title: str,
     stem: str = "mixture",
-) -> dict[str, Any]:
-    """Write ``<stem>.vtu``, ``<stem>_mean_size.png``, ``<stem>_d10_d50_d90.png``, ``<stem>_classes.png``, ``summary.json``.
+) -> ResultFiles:
+    """``<stem>.vtu``, ``<stem>_mean_size.png``, ``<stem>_d10_d50_d90.png``, ``<stem>_classes.png`` and the summary.
 
     The VTU holds the cell data ``phi_<k>`` (one per class), ``mean_size``,
-    ``harmonic_mean_size``, ``d10``, ``d50``, ``d90`` (zero outside the bed) and ``mask``;
-    its metadata (and ``summary.json``) carry the per-class error estimate of a steady state.
+    ``harmonic_mean_size``, ``d10``, ``d50``, ``d90`` (in the unit of the class sizes, zero
+    outside the bed) and ``mask``; its metadata (and ``summary.json``) carry the per-class
+    error estimate if estimated.
 
     Parameters
     ----------
-    out_dir : path-like
     composition : MixtureComposition
-        A steady state or the final state of a transient run.
-    solver : dict
-        Solver diagnostics for the summary (iterations, residual, wall time, ...).
-    metadata : dict
+        A steady state, the final state of a transient run, or a bare composition.
+    metadata : mapping
         Run configuration and versions (see :func:`popbal.io.metadata.run_metadata`).
     title : str
         Figure title prefix.
@@ -84,11 +81,10 @@ def write_mixture_outputs(
 
     Returns
     -------
-    dict
-        The summary that was written.
+    ResultFiles
+        Its summary holds :func:`composition_summary`, the composition's ``solver`` entries
+        (:meth:`~popbal.MixtureComposition.solver_summary`), the ``files`` and the entries of ``metadata``.
     """
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     grid = composition.field.grid
     cells = {f"phi_{k}": composition.select(k) for k in range(len(composition.sizes))}
     cells["mean_size"] = np.nan_to_num(composition.mean_size)
@@ -96,25 +92,26 @@ def write_mixture_outputs(
     for p in QUANTILES:
         cells[f"d{round(100 * p)}"] = np.nan_to_num(composition.size_quantile(p))
     cells["mask"] = grid.mask.astype(float)
-    estimates = composition.estimates
-    if estimates:  # a steady state's error estimate travels with its VTU
-        metadata = {**metadata, "error_estimate": _json_ready([e.as_dict() for e in estimates])}
-    vtu = write_grid_vtu(out / f"{stem}.vtu", grid, cells, metadata=metadata)
-    sizes_figure = plot_mean_sizes(out / f"{stem}_mean_size.png", composition, title)
-    classes_figure = plot_class_fractions(out / f"{stem}_classes.png", composition, title)
-    quantiles_figure = plot_size_quantiles(out / f"{stem}_d10_d50_d90.png", composition, title)
+    metadata = dict(metadata)
+    if composition.estimates:  # a steady state's error estimate travels with its VTU
+        metadata["error_estimate"] = _json_ready([e.as_dict() for e in composition.estimates])
+    vtu = VtuFile(f"{stem}.vtu", grid, cells, metadata)
+    figures = [
+        FigureFile(f"{stem}_mean_size.png", partial(plot_mean_sizes, composition=composition, title=title)),
+        FigureFile(f"{stem}_classes.png", partial(plot_class_fractions, composition=composition, title=title)),
+        FigureFile(f"{stem}_d10_d50_d90.png", partial(plot_size_quantiles, composition=composition, title=title)),
+    ]
     summary = _json_ready(
         {
             **composition_summary(composition),
-            "solver": solver,
+            "solver": composition.solver_summary(),
             "files": {
                 "vtk": vtu.name,
-                "mean_size_figure": sizes_figure.name,
-                "quantiles_figure": quantiles_figure.name,
-                "classes_figure": classes_figure.name,
+                "mean_size_figure": figures[0].name,
+                "quantiles_figure": figures[2].name,
+                "classes_figure": figures[1].name,
             },
             **metadata,
         }
     )
-    write_text_atomic(out / "summary.json", json.dumps(summary, indent=2) + "\n")
-    return summary
+    return ResultFiles([vtu], figures, summary)

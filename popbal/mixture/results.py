@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from dataclasses import field as dataclass_field
 from typing import Any
@@ -10,10 +10,12 @@ from typing import Any
 import numpy as np
 
 from popbal.closures import SegregationModel
-from popbal.errors import InputError
+from popbal.errors import InputError, InputTypeError
 from popbal.fields.grid import RectilinearGrid
 from popbal.fields.kinematic import KinematicField
+from popbal.io.result_files import ResultFiles
 from popbal.mixture.distribution import LocalDistribution, class_edges, size_quantiles
+from popbal.mixture.outputs import mixture_files
 from popbal.mixture.size_classes import SizeClasses, harmonic_mean_size, mean_size
 from popbal.numerics.accuracy import ErrorEstimate
 from popbal.numerics.results import SegregationResult, SolveInfo
@@ -153,6 +155,26 @@ class MixtureComposition(SegregationResult):
             "max_estimated_relative_width": max(e.relative_width for e in self.estimates),
         }
 
+    def solver_summary(self) -> dict[str, Any]:
+        """The ``solver`` entry of ``summary.json``: the :class:`SolveInfo` entries."""
+        return dict(self.info)
+
+    def _default_title(self) -> str:
+        return "steady state"
+
+    def _files(
+        self,
+        metadata: Mapping[str, Any],
+        *,
+        title: str | None,
+        stem: str | None,
+        extras: Sequence[Mapping[str, Any]] | None,
+        solution_grids: bool,
+    ) -> ResultFiles:
+        if extras is not None or solution_grids:
+            raise InputTypeError("extras and solution_grids serve intruder results only")
+        return mixture_files(self, metadata, title=title or self._default_title(), stem=stem or "mixture")
+
 
 @dataclass(eq=False)
 class MixtureState(MixtureComposition):
@@ -175,6 +197,11 @@ class MixtureState(MixtureComposition):
 
     def __post_init__(self) -> None:
         self.info = SolveInfo.of(self.info, iterations=int(self.iterations), residual=float(self.residual))
+
+    def solver_summary(self) -> dict[str, Any]:
+        """The ``solver`` entry of ``summary.json``: ``residual``, ``newton_iterations`` and the other :class:`SolveInfo` entries."""
+        rest = {key: value for key, value in self.info.items() if key not in ("residual", "iterations")}
+        return {"residual": self.residual, "newton_iterations": self.iterations, **rest}
 
 
 @dataclass(eq=False)
@@ -201,6 +228,13 @@ class MixtureEvolution(MixtureComposition):
     def at(self, index: int) -> MixtureComposition:
         """The composition of snapshot ``index``."""
         return MixtureComposition(self.field, self.classes, self.params, self.snapshots[index], self.initial_inventories)
+
+    def solver_summary(self) -> dict[str, Any]:
+        """The ``solver`` entry of ``summary.json``: the :class:`SolveInfo` entries and :meth:`worst_over_time`."""
+        return {**self.info, **self.worst_over_time()}
+
+    def _default_title(self) -> str:
+        return f"after {self.times[-1]:g} s"
 
     def worst_over_time(self) -> dict[str, float]:
         """Largest inventory and sum errors and smallest fraction over all snapshots."""

@@ -10,15 +10,20 @@ from pathlib import Path
 import numpy as np
 
 from popbal.closures import Closure, SegregationClosure, SegregationModel, StressScaling
+from popbal.errors import InputError
 from popbal.fields.kinematic import KinematicField, require_field
+from popbal.fields.remap import remap_density
 from popbal.mixture.accuracy import mixture_error_estimates
+from popbal.mixture.adaptive import adaptive_steady_mixture
 from popbal.mixture.arguments import mixture_problem, model_of_call
 from popbal.mixture.checkpoint import problem_description, read_checkpoint, write_checkpoint
-from popbal.mixture.correction import PICARD_TOLERANCE, corrected_newton
+from popbal.mixture.correction import DEFAULT_ITERATION, PICARD_TOLERANCE, CorrectedIteration, corrected_newton
 from popbal.mixture.exchange import Diffusion
-from popbal.mixture.newton import NewtonProgress, steady_newton
+from popbal.mixture.newton import Iterate, MixtureNewton, NewtonProgress, steady_newton
 from popbal.mixture.results import MixtureState
 from popbal.mixture.size_classes import SizeClasses
+from popbal.numerics.accuracy import second_resolution_field
+from popbal.numerics.grid_design import DEFAULT_ACCURACY
 from popbal.operator.schemes import CorrectedScheme, SolutionScheme, solution_scheme
 from popbal.threads import limited_threads
 
@@ -30,6 +35,8 @@ SECOND_SOLVE_ITERATIONS = 4
 SECOND_SOLVE_PICARD_FACTOR = 10.0
 #: Default target of the relative residual (net over gross exchange).
 DEFAULT_TOLERANCE = 1e-13
+#: The grids a steady mixture is solved on: the field's own, or adapted to the solution.
+RESOLUTIONS = ("field", "auto")
 
 
 @limited_threads
@@ -46,9 +53,12 @@ def steady_mixture(
     segregation: SegregationClosure | None = None,
     model: SegregationModel | None = None,
     scheme: str | SolutionScheme = "corrected",
+    resolution: str = "field",
+    accuracy: float = DEFAULT_ACCURACY,
     estimate_error: bool = True,
     picard_tolerance: float = PICARD_TOLERANCE,
-    tol: float = DEFAULT_TOLERANCE,
+    iteration: CorrectedIteration = DEFAULT_ITERATION,
+    residual_tolerance: float = DEFAULT_TOLERANCE,
     max_iterations: int = 100,
     initial_step: float = DEFAULT_INITIAL_STEP,
     progress: bool = False,
@@ -62,10 +72,11 @@ def steady_mixture(
     (:mod:`popbal.mixture.exchange`) by pseudo-transient Newton iteration
     (:mod:`popbal.mixture.newton`), with the class inventories fixed by the bed
     fractions. Every class is conserved, ``Σ_k φ_k = 1`` in every cell and ``φ ≥ 0``.
-    The default scheme is second order: the exponentially fitted state is followed
-    by the Picard iteration of the capped central correction
+    The default scheme is second order: a roughly converged exponentially fitted
+    state starts Newton's method on the capped central correction
     (:mod:`popbal.mixture.correction`). A second solve on the grid twice as
-    coarse gives each class's error estimate (:mod:`popbal.mixture.accuracy`).
+    coarse, started from this answer, gives each class's error estimate
+    (:mod:`popbal.mixture.accuracy`; its cost is in ``info["second_solve"]``).
 
     Parameters
     ----------
@@ -89,14 +100,27 @@ def steady_mixture(
         Face scheme: the capped central correction of exponential fitting (second
         order, non-negative; default) or exponential fitting alone (first order at
         high cell Péclet number, one Newton solve).
+    resolution : {"field", "auto"}
+        ``"field"`` (default) solves on the field's own grid. ``"auto"`` solves on grids
+        refined where any class's map or the mean-size map varies fast, with the
+        kinematics rebuilt there, until every class's and the mean-size map's estimated
+        error is below ``accuracy`` (:mod:`popbal.mixture.adaptive`); it takes no
+        checkpoint.
+    accuracy : float
+        Error target of ``resolution="auto"`` (dimensionless, relative); unused on the field's grid.
     estimate_error : bool
         Estimate each class map's error from a second solve on the grid twice as
         coarse (about a quarter of the cost; on masked fields, twice as fine).
     picard_tolerance : float
-        The corrected scheme's Picard iteration stops when every class map's estimated
+        The corrected scheme's iteration stops when every class map's estimated
         L1 distance from the fixed point is below this (reported as ``info["picard_error"]``).
-    tol : float
-        Target relative residual (net over gross exchange) of each Newton solve.
+    iteration : CorrectedIteration
+        How the corrected steady state is reached (:mod:`popbal.mixture.correction`; the default is
+        the fastest measured by ``validation/mixture_solvers.py``). The answer does not depend on it
+        beyond ``picard_tolerance``.
+    residual_tolerance : float
+        Target relative residual (net over gross exchange) of each Newton solve (dimensionless).
+        Not an error target: that is ``accuracy``.
     max_iterations : int
         Largest number of Newton steps.
     initial_step : float
@@ -121,7 +145,7 @@ def steady_mixture(
     Raises
     ------
     popbal.mixture.newton.ConvergenceError
-        If the residual does not fall below ``tol``.
+        If the residual does not fall below ``residual_tolerance``.
     popbal.mixture.checkpoint.CheckpointMismatch
         If ``resume`` finds a checkpoint of another problem.
 
@@ -138,12 +162,44 @@ def steady_mixture(
     field = require_field(field)
     scheme = solution_scheme(scheme)
     params = model_of_call(model, c=c, tau=tau, diffusion=diffusion, closure=closure, scaling=scaling, segregation=segregation)
+    if resolution not in RESOLUTIONS:
+        raise InputError(f"resolution must be one of {RESOLUTIONS}, got {resolution!r}")
+    if resolution == "auto":
+        if checkpoint is not None:
+            raise InputError("resolution='auto' takes no checkpoint: it solves several grids; use resolution='field'")
+        if fractions is not None and np.ndim(fractions) == 3:
+            raise InputError("resolution='auto' starts well mixed: pass bed-wide fractions of shape (N,), not a field of them")
+
+        def on(other: KinematicField) -> MixtureState:
+            return steady_mixture(
+                other,
+                sizes,
+                fractions,
+                model=params,
+                scheme=scheme,
+                estimate_error=False,
+                picard_tolerance=picard_tolerance,
+                iteration=iteration,
+                residual_tolerance=residual_tolerance,
+                max_iterations=max_iterations,
+                initial_step=initial_step,
+            )
+
+        return adaptive_steady_mixture(field, on, accuracy=accuracy)
     geometry, classes, phi, newton = mixture_problem(field, sizes, fractions, params)
-    problem = problem_description("steady", field, classes, params, phi, tol=tol, scheme=scheme.name)
+    corrected = isinstance(scheme, CorrectedScheme)
+    options = dict(picard_tolerance=picard_tolerance, iteration=iteration, residual_tolerance=residual_tolerance, initial_step=initial_step)
+    other, which = second_resolution_field(field) if estimate_error else (None, None)
+    start, coarse = None, None  # (a MixtureState is always truthy)
+    if which == "fine" and corrected and iteration.coarse_start:
+        # the coarse grid of the estimate first: its answer, prolonged, starts this grid's corrected iteration
+        coarse = _second_solve(other, classes, params, scheme, max_iterations, options)
+        start = geometry.from_grid(prolonged(coarse, field))
+    problem = problem_description("steady", field, classes, params, phi, residual_tolerance=residual_tolerance, scheme=scheme.name)
     multipliers, resumed_from = None, 0
     if resume and checkpoint is not None and Path(checkpoint).exists():
         stored = read_checkpoint(checkpoint, problem)
-        phi, multipliers = stored["phi"], stored["multipliers"]
+        phi, multipliers, start = stored["phi"], stored["multipliers"], None
         newton.inventories = stored["inventories"]
         initial_step, resumed_from = float(stored["dt"]), int(stored["step"])
 
@@ -154,59 +210,136 @@ def steady_mixture(
         if callback is not None:
             callback(state)
 
-    start = time.perf_counter()
-    iterate, report = steady_newton(
-        newton,
-        phi,
-        initial_step=initial_step,
-        tol=tol,
-        max_iterations=max_iterations,
-        progress=progress,
-        multipliers=multipliers,
-        callback=observe,
+    state = _solve(
+        field, classes, params, scheme, newton, phi if start is None else start, multipliers,
+        corrected_start=start is not None, max_iterations=max_iterations, progress=progress, callback=observe,
+        extra={"resumed_from_step": resumed_from}, **{**options, "initial_step": initial_step},
+    )  # fmt: skip
+    if estimate_error:
+        # the grid twice as coarse starts from this answer's cell averages (half the cost of a start from well mixed);
+        # a refined masked bed from well mixed (this answer, prolonged, makes a rough start that costs more)
+        start = prolonged(state, other) if which == "fine" else None
+        second = coarse or _second_solve(other, classes, params, scheme, max_iterations, options, start)
+        state.estimates = mixture_error_estimates(state, lambda _: second, scheme.order)
+        keys = ("wall_time", "iterations", "krylov_iterations", "picard_steps", "corrected_start", "timings")
+        state.info.extra["second_solve"] = {key: second.info[key] for key in keys if key in second.info}
+    return state
+
+
+def prolonged(state: MixtureState, field: KinematicField) -> np.ndarray:
+    """``state.phi`` remapped conservatively to ``field``'s grid (nx, nz, N): inventories kept, ``Σ_k φ_k = 1``, ``φ ≥ 0``.
+
+    Cell averages of the piecewise-constant fractions (:func:`popbal.fields.remap.remap_density`),
+    renormalised to sum to one in every cell (a round-off correction where the grids nest).
+    """
+    old, new = state.field.grid, field.grid
+    phi = np.stack(
+        [remap_density(state.phi[..., k], old.x_edges, old.z_edges, new.x_edges, new.z_edges) for k in range(state.phi.shape[-1])],
+        axis=-1,
     )
+    total = phi.sum(axis=-1, keepdims=True)
+    return np.divide(phi, total, out=np.zeros_like(phi), where=total > 0)
+
+
+def _second_solve(
+    field: KinematicField,
+    classes: SizeClasses,
+    params: SegregationModel,
+    scheme: SolutionScheme,
+    max_iterations: int,
+    options: dict,
+    start: np.ndarray | None = None,
+) -> MixtureState:
+    """The steady state on the second grid of the error estimate, from well mixed or from ``start`` (nx, nz, N).
+
+    It may take :data:`SECOND_SOLVE_ITERATIONS` times the Newton steps and stop its corrected iteration at
+    :data:`SECOND_SOLVE_PICARD_FACTOR` times the Picard tolerance: its discretisation error is several times
+    the answer's.
+    """
+    geometry, classes, phi, newton = mixture_problem(field, classes, None, params)
+    loose = {**options, "picard_tolerance": SECOND_SOLVE_PICARD_FACTOR * options["picard_tolerance"]}
+    corrected_start = start is not None and isinstance(scheme, CorrectedScheme)
+    initial = phi if start is None else geometry.from_grid(start)
+    return _solve(
+        field, classes, params, scheme, newton, initial, None,
+        corrected_start=corrected_start, max_iterations=SECOND_SOLVE_ITERATIONS * max_iterations, **loose,
+    )  # fmt: skip
+
+
+def _solve(
+    field: KinematicField,
+    classes: SizeClasses,
+    params: SegregationModel,
+    scheme: SolutionScheme,
+    newton: MixtureNewton,
+    phi: np.ndarray,
+    multipliers: np.ndarray | None,
+    *,
+    corrected_start: bool,
+    picard_tolerance: float,
+    iteration: CorrectedIteration,
+    residual_tolerance: float,
+    max_iterations: int,
+    initial_step: float,
+    progress: bool = False,
+    callback: Callable[[NewtonProgress], None] | None = None,
+    extra: dict | None = None,
+) -> MixtureState:
+    """The steady state of one grid from ``phi`` (N, n_cells), without error estimate; ``extra`` joins its info.
+
+    The exponentially fitted state is the answer, or the start of the corrected iteration; with
+    ``corrected_start`` the corrected iteration starts from ``phi`` itself (a prolonged coarse answer).
+    """
+    geometry = newton.exchange.geometry
+    start = time.perf_counter()
+    corrected = isinstance(scheme, CorrectedScheme)
+    if corrected and corrected_start:
+        iterate, report = Iterate(newton.exchange.evaluate(phi), np.zeros(len(classes)) if multipliers is None else multipliers), None
+    else:
+        # the exponentially fitted state: the answer, or the start of the corrected iteration (needed only roughly)
+        iterate, report = steady_newton(
+            newton,
+            phi,
+            initial_step=initial_step,
+            residual_tolerance=max(residual_tolerance, iteration.start_tolerance) if corrected else residual_tolerance,
+            max_iterations=max_iterations,
+            progress=progress,
+            multipliers=multipliers,
+            callback=callback,
+            polish=not corrected,
+        )
     info: dict = {"scheme": scheme.name, "method": "pseudo-transient Newton, GMRES with class-block LU preconditioner"}
-    if isinstance(scheme, CorrectedScheme):
+    if corrected:
         iterate, picard = corrected_newton(
-            newton, iterate, tol=tol, max_iterations=max_iterations, tolerance=picard_tolerance,
-            progress=progress, callback=observe,
+            newton, iterate, residual_tolerance=residual_tolerance, max_iterations=max_iterations,
+            tolerance=picard_tolerance, method=iteration.method, progress=progress, callback=callback,
         )  # fmt: skip
         info.update(
+            corrected_iteration=picard.method, corrected_start="prolonged coarse answer" if corrected_start else "exponential fitting",
             picard_steps=picard.steps, picard_change=picard.change, picard_contraction=picard.contraction,
             picard_error=picard.error, capped_fraction=picard.capped_fraction,
             picard_history=picard.history, picard_newton_iterations=picard.newton_iterations,
             picard_krylov_iterations=picard.krylov_iterations,
         )  # fmt: skip
-    state = MixtureState(
+    iterations = (0 if report is None else report.iterations) + info.get("picard_newton_iterations", 0)
+    krylov = (0 if report is None else report.krylov_iterations) + info.get("picard_krylov_iterations", 0)
+    return MixtureState(
         field=field,
         classes=classes,
         params=params,
         phi=geometry.to_grid(iterate.phi),
         initial_inventories=newton.inventories,
         residual=iterate.relative_residual(geometry.volume),
-        iterations=report.iterations + info.get("picard_newton_iterations", 0),
+        iterations=iterations,
         info={
             **info,
-            "rejected_steps": report.rejected,
+            "rejected_steps": 0 if report is None else report.rejected,
             "inventory_multipliers": iterate.multipliers.tolist(),
-            "krylov_iterations": report.krylov_iterations + info.get("picard_krylov_iterations", 0),
+            "krylov_iterations": krylov,
             "factorisations": newton.factorisations,
             "wall_time": time.perf_counter() - start,
-            "resumed_from_step": resumed_from,
             "timings": newton.timings,
-            "history": report.history,
+            "history": [] if report is None else report.history,
+            **(extra or {}),
         },
     )
-    if estimate_error:
-
-        def second(other: KinematicField) -> MixtureState:
-            # the second grid may need more pseudo-time steps (e.g. a refined masked bed); its Picard
-            # tolerance can be looser, as its discretisation error is several times the answer's
-            return steady_mixture(
-                other, classes, model=params, scheme=scheme, estimate_error=False,
-                picard_tolerance=SECOND_SOLVE_PICARD_FACTOR * picard_tolerance, tol=tol,
-                max_iterations=SECOND_SOLVE_ITERATIONS * max_iterations, initial_step=initial_step,
-            )  # fmt: skip
-
-        state.estimates = mixture_error_estimates(state, second, scheme.order)
-    return state

@@ -1,6 +1,7 @@
 """Numerics that know nothing of intruders or mixtures: stationary vectors of generators, sparse LU
-and Krylov backends, the capped-correction fixed point, Anderson mixing, Richardson error estimates
-and the refresh policy of a lagged correction in time stepping."""
+and Krylov backends, the capped-correction fixed point, Anderson mixing, Richardson error estimates,
+the design of adapted grids and their cell and memory budget (:mod:`popbal.numerics.grid_design`) and
+the refresh policy of a lagged correction in time stepping."""
 
 from popbal.numerics.accuracy import DensityMoments, ErrorEstimate, richardson_estimate
 from popbal.numerics.refresh import CORRECTION_REFRESH, CORRECTION_REFRESH_STEPS, SETTLED, correction_is_stale

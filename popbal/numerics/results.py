@@ -16,17 +16,29 @@ thing on each of them.
 ``x``, ``z``       the field's cell centres, m
 =================  ==========================================================================
 
-The files of a result are written by :func:`popbal.results.write_results`.
+Every result writes its files with :meth:`SegregationResult.write`, which lists them.
+
+The method is one writer path without an upward import: each kind of result describes its
+files (:class:`popbal.io.result_files.ResultFiles`: grids and arrays for the VTU files,
+figure-drawing functions, the summary) from modules of its own layer or below
+(:mod:`popbal.solvers.outputs`, :mod:`popbal.mixture.outputs`, :mod:`popbal.io.intruder_outputs`),
+and :func:`popbal.io.result_files.write_result_files`, in the file-format layer below the
+results, writes every one atomically, ``summary.json`` last.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Mapping
+import os
+from abc import ABC, abstractmethod
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, fields
 from dataclasses import field as dataclass_field
 from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
+
+from popbal.io.metadata import run_metadata
+from popbal.io.result_files import ResultFiles, write_result_files
 
 if TYPE_CHECKING:
     from popbal.closures import SegregationModel
@@ -114,13 +126,13 @@ class SolveInfo(Mapping[str, Any]):
         return f"SolveInfo({shown}{', ' if shown else ''}extra keys {sorted(self.extra)})"
 
 
-class SegregationResult:
+class SegregationResult(ABC):
     """Base of every intruder and mixture result: the names of the table in :mod:`popbal.numerics.results`.
 
     Subclasses are dataclasses holding ``field``, ``params`` (the model), ``info`` (turned
     into a :class:`SolveInfo` on construction) and ``estimates``, and give ``sizes`` and ``grids``
     as fields or properties. ``params`` keeps the constructors' keyword; :attr:`model` is the name
-    to read.
+    to read. Each describes its files (``_files``) and :meth:`write` writes them.
     """
 
     #: The kinematics solved on.
@@ -150,3 +162,75 @@ class SegregationResult:
     def z(self) -> np.ndarray:
         """Cell centres normal to the belt, m, shape (nz,)."""
         return self.field.z
+
+    def write(
+        self,
+        folder: str | os.PathLike,
+        metadata: Mapping[str, Any] | None = None,
+        *,
+        title: str | None = None,
+        stem: str | None = None,
+        extras: Sequence[Mapping[str, Any]] | None = None,
+        solution_grids: bool = False,
+    ) -> dict[str, Any]:
+        """Write the VTU files, figures and ``summary.json`` of the result into ``folder``; returns the summary.
+
+        Each file is written atomically, ``summary.json`` last. The files of each kind of result:
+
+        - :class:`~popbal.IntruderDensity`: ``<stem>_<size>.vtu`` per size, ``<stem>.png`` and
+          ``summary.json`` (stem ``steady``); with ``solution_grids=True`` also
+          ``<stem>_<size>_solution_grid.vtu``;
+        - :class:`~popbal.IntruderEvolution`: the same for its one size (stem ``evolve``);
+          :meth:`~popbal.IntruderEvolution.write_runs` writes runs of several sizes together;
+        - :class:`~popbal.MixtureState`, :class:`~popbal.MixtureEvolution`,
+          :class:`~popbal.MixtureComposition`: ``<stem>.vtu``, ``<stem>_mean_size.png``,
+          ``<stem>_d10_d50_d90.png``, ``<stem>_classes.png`` and ``summary.json`` (stem ``mixture``).
+
+        Parameters
+        ----------
+        folder : path-like
+            Output folder, created if missing.
+        metadata : mapping, optional
+            Run configuration and versions (:func:`popbal.io.metadata.run_metadata`), written
+            into the summary and every VTU file; by default an empty configuration and the
+            field's provenance.
+        title : str, optional
+            Figure title prefix; ``"steady state"`` or ``"after <t_end> s"`` by default.
+        stem : str, optional
+            File-name stem; ``steady``, ``evolve`` or ``mixture`` by default.
+        extras : sequence of mapping, optional
+            Intruders only: further entries for each size's summary entry and VTU metadata,
+            one per size (names of further files written beside them, …).
+        solution_grids : bool
+            Steady intruders only: also write ``<stem>_<size>_solution_grid.vtu``, each size's
+            density on the grid it was solved on.
+
+        Returns
+        -------
+        dict
+            The summary that was written.
+
+        Raises
+        ------
+        InputTypeError
+            If ``extras`` or ``solution_grids`` are given to a result that has no use for them,
+            or ``extras`` does not hold one mapping per size.
+        """
+        files = self._files(self._run_metadata(metadata), title=title, stem=stem, extras=extras, solution_grids=solution_grids)
+        return write_result_files(folder, files)
+
+    @abstractmethod
+    def _files(
+        self,
+        metadata: Mapping[str, Any],
+        *,
+        title: str | None,
+        stem: str | None,
+        extras: Sequence[Mapping[str, Any]] | None,
+        solution_grids: bool,
+    ) -> ResultFiles:
+        """The files :meth:`write` writes (``title`` and ``stem`` None: the defaults of the kind of result)."""
+
+    def _run_metadata(self, metadata: Mapping[str, Any] | None) -> dict[str, Any]:
+        """``metadata`` as a dict, or an empty configuration with the field's provenance."""
+        return dict(metadata) if metadata is not None else run_metadata({}, self.field.metadata)

@@ -32,6 +32,10 @@ the accuracy asked, the one reachable, the memory, where the density concentrate
 why. While refining, an estimate that stops decreasing or a grid beyond the budget raise
 the same error. The budget is a number of cells, not a time, so whether a request answers
 or raises does not depend on the machine.
+
+The design factors, the cell budget and memory guard, the refinement of edges and the pair
+estimate are :mod:`popbal.numerics.grid_design`'s, shared with the mixtures' adaptive solve
+(:mod:`popbal.mixture.adaptive`).
 """
 
 from __future__ import annotations
@@ -47,27 +51,38 @@ from scipy.interpolate import RegularGridInterpolator
 from scipy.linalg import solve_continuous_lyapunov
 
 from popbal.closures import SegregationModel
-from popbal.errors import PopbalError
 from popbal.fields.grid import RectilinearGrid
 from popbal.fields.kinematic import KinematicField
 from popbal.fields.reconstruction import every_other_edge, reconstructed_field, subdivide_edges
 from popbal.fields.remap import remap_density
-from popbal.numerics.accuracy import ErrorEstimate, density_moments, richardson_estimate
+from popbal.numerics.accuracy import ErrorEstimate, density_moments
 from popbal.numerics.backends import available_memory, direct_memory_estimate, make_factorizer
 from popbal.numerics.corrected import MAX_PICARD_STEPS, PICARD_TOLERANCE, corrected_stationary_distribution
+from popbal.numerics.grid_design import (
+    DESIGN_ERROR,
+    MAX_CELLS,
+    MAX_FACTOR,
+    MEMORY_SHARE,
+    POINTS_PER_WIDTH,
+    REDESIGN_GROWTH,
+    STALL_FRACTION,
+    AccuracyNotReached,
+    axis_factors,
+    badness,
+    cell_budget,
+    conditional_width,
+    design_factors,
+    midpoints_added,
+    pair_estimate,
+    refined_edges,
+    require_memory,
+    subdivision_factors,
+    within,
+)
 from popbal.numerics.stationary import relative_residual, stationary_distribution
 from popbal.operator.schemes import ExponentialFitting, SolutionScheme, solution_scheme
 from popbal.operator.transport import IntruderTransport
 
-#: Grid points per standard deviation of the density on the coarser grid of the pair;
-#: the returned solution has twice as many.
-POINTS_PER_WIDTH = 4.0
-#: Growth of the designed spacing per unit distance from the probable region (dimensionless).
-GRADING = 0.15
-#: Columns or rows holding less than this fraction of the largest one are "far".
-FAR_FRACTION = 1e-4
-#: A redesigned pair replaces plain refinement by 2 when it has more than this many times the cells.
-REDESIGN_GROWTH = 1.5
 #: Fewest cells (x, z) of the pilot solve: coarser data grids are subdivided for it.
 PILOT_SHAPE = (64, 32)
 #: Picard steps of the pilot solve, which only has to locate the probability (3 and 8 steps give the
@@ -76,31 +91,11 @@ PILOT_PICARD_STEPS = 3
 #: The Picard iterations of the coarse and fine solves stop at an L1 change of ``accuracy`` times this:
 #: a change of 1e-3 moves the moments by ~1e-4 of themselves, far below the accuracy asked for.
 PICARD_TOLERANCE_PER_ACCURACY = 0.05
-#: Largest number of sub-cells per data cell along one axis.
-MAX_FACTOR = 256
-#: Most cells of any solve: with the memory budget, what keeps a size's solves within seconds on two
-#: cores (measured 1.6–2.2 s for 100 000–125 000 cells on the perpetual-avalanche fields; 400 000 took 22 s).
-#: The default field's converged sizes need at most 28 768 cells, SPECIFICATION_PRESSURE's 39 184, s/s̄ = 1e-6 125 280.
-MAX_CELLS = 160_000
 #: A pilot resolves a width (and its own width is trusted) when the width spans at least this many pilot cells.
 RESOLVED_CELLS = 2.0
 #: A pilot density whose densest cell holds less than this many times the mean density is not concentrated
 #: anywhere (a tracer of the bulk's size is uniform), and its own widths are trusted.
 PEAK_CONTRAST = 2.0
-#: Relative width error of the corrected scheme at the designed spacing (width / (2 POINTS_PER_WIDTH));
-#: measured 6e-5 … 1.2e-3 on the default field, so this is a cautious scale for the reachable accuracy.
-DESIGN_ERROR = 2e-3
-#: A refinement whose estimate (the largest of the width and centroid errors relative to the widths) is not
-#: below this fraction of the previous one has stopped converging (order 2 predicts 1/4).
-STALL_FRACTION = 0.7
-
-
-class AccuracyNotReached(PopbalError, ValueError):
-    """The requested accuracy needs a grid beyond the memory or time budget.
-
-    The message names the accuracy asked, the one reachable within the budget, the
-    memory, where the density concentrates and how wide the physics makes it.
-    """
 
 
 @dataclass(frozen=True)
@@ -248,48 +243,6 @@ def solve_on_grid(
     return GridSolve(field, density.reshape(field.shape), relative_residual(generator, mass), info)
 
 
-def _conditional_width(centres: np.ndarray, widths: np.ndarray, mass: np.ndarray) -> float:
-    """√(mean conditional variance) along axis 0 of ``mass`` (columns along axis 1), m."""
-    column = mass.sum(axis=0)
-    keep = column > 0
-    p = mass[:, keep] / column[keep]
-    mean = centres @ p
-    variance = ((centres[:, None] - mean) ** 2 + (widths**2 / 12.0)[:, None]) * p
-    return float(np.sqrt(np.sum(variance.sum(axis=0) * column[keep]) / column[keep].sum()))
-
-
-def _axis_factors(centres: np.ndarray, widths: np.ndarray, marginal: np.ndarray, spacing: float) -> np.ndarray:
-    """Sub-cells per data cell: ``spacing`` where the marginal is not far, graded away from it."""
-    near = marginal >= FAR_FRACTION * marginal.max()
-    distance = np.min(np.abs(centres[:, None] - centres[near][None, :]), axis=1)
-    target = spacing + GRADING * distance
-    return np.clip(np.ceil(widths / target - 1e-9), 1, MAX_FACTOR).astype(int)
-
-
-def design_factors(grid: RectilinearGrid, density: np.ndarray, points_per_width: float = POINTS_PER_WIDTH) -> tuple[np.ndarray, np.ndarray]:
-    """Sub-division factors per data column and row that resolve ``density``.
-
-    Parameters
-    ----------
-    grid : RectilinearGrid
-        The data grid.
-    density : ndarray
-        A pilot density on it, 1/m².
-    points_per_width : float
-        Target number of cells per conditional standard deviation.
-
-    Returns
-    -------
-    x_factors, z_factors : ndarray of int
-    """
-    mass = np.where(grid.mask, density, 0.0) * grid.cell_area
-    width_x = _conditional_width(grid.x, grid.dx, mass)
-    width_z = _conditional_width(grid.z, grid.dz, mass.T)
-    rx = _axis_factors(grid.x, grid.dx, mass.sum(axis=1), width_x / points_per_width)
-    rz = _axis_factors(grid.z, grid.dz, mass.sum(axis=0), width_z / points_per_width)
-    return rx, rz
-
-
 @dataclass(frozen=True)
 class AdaptiveSolution:
     """Steady density of one size on its own grid, with its error estimate.
@@ -313,32 +266,6 @@ class AdaptiveSolution:
     limit: str | None = None
 
 
-def _within(estimate: ErrorEstimate, grid: RectilinearGrid, density: np.ndarray, accuracy: float) -> bool:
-    moments = density_moments(grid, density)
-    return (
-        estimate.relative_width <= accuracy
-        and estimate.centroid_x <= accuracy * moments.std_x
-        and estimate.centroid_z <= accuracy * moments.std_z
-    )
-
-
-def cell_budget(max_cells: int | None = None) -> tuple[int, float]:
-    """Most cells a solve may have, and the memory budget behind it (half the available memory, bytes).
-
-    Parameters
-    ----------
-    max_cells : int, optional
-        Cap for the solve time (:data:`MAX_CELLS` by default).
-    """
-    memory = 0.5 * available_memory()
-    cap = MAX_CELLS if max_cells is None else int(max_cells)
-    low, high = 2, cap + 1  # the largest n with direct_memory_estimate(n) <= memory, by bisection
-    while high - low > 1:
-        middle = (low + high) // 2
-        low, high = (middle, high) if direct_memory_estimate(middle) <= memory else (low, middle)
-    return low, memory
-
-
 def _budget_text(budget: int, memory: float) -> str:
     return (
         f"the budget of {budget} cells (at most {MAX_CELLS} for a solve within seconds, and what a direct solve fits in "
@@ -355,22 +282,6 @@ def _not_reached(
         "against a wall) and with c where the segregation drift sets it: a larger τ (e.g. the DEM's fitted c ≈ 6 1/s and "
         "τ ≈ 0.05 s converge in seconds), a lower accuracy (accuracy=...), or the field's grid (resolution='field') answer"
     )
-
-
-def _require_memory(n_cells: int, accuracy: float) -> None:
-    need, have = direct_memory_estimate(n_cells), 0.5 * available_memory()
-    if need > have:
-        raise AccuracyNotReached(
-            f"reaching accuracy {accuracy:g} needs a grid of {n_cells} cells, whose direct solve needs about "
-            f"{need / 1e9:.1f} GB, more than the budget of {have / 1e9:.1f} GB (half the available memory); "
-            "ask for a lower accuracy (accuracy=...) or solve on the field's grid (resolution='field')"
-        )
-
-
-def _refined_edges(grid: RectilinearGrid, rx: np.ndarray, rz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    if not grid.mask.all():  # the coarse grid of the pair must still contain every data edge
-        rx, rz = rx + rx % 2, rz + rz % 2
-    return subdivide_edges(grid.x_edges, rx)[0], subdivide_edges(grid.z_edges, rz)[0]
 
 
 def adaptive_steady(
@@ -412,7 +323,8 @@ def adaptive_steady(
         If the accuracy needs a grid beyond the budget (predicted from the pilot, or met while
         refining), or the estimate stops decreasing.
     """
-    budget, memory = cell_budget(max_cells)
+    memory = MEMORY_SHARE * available_memory()
+    budget = cell_budget(max_cells, memory)
     scheme = solution_scheme(scheme)
     order = scheme.order
     tolerance = min(PICARD_TOLERANCE_PER_ACCURACY * accuracy, PICARD_TOLERANCE * 10)
@@ -442,11 +354,11 @@ def adaptive_steady(
     best = pilot
     x_edges, z_edges = _designed_edges(field.grid, pilot)
     coarse = None
-    badness: list[float] = []
+    history: list[float] = []
     while True:
         cells = (x_edges.size - 1) * (z_edges.size - 1)
-        _require_memory(cells, accuracy)
-        reached = min(badness) if badness else 1.0
+        require_memory(cells, direct_memory_estimate(cells), MEMORY_SHARE * available_memory(), accuracy)
+        reached = min(history) if history else 1.0
         if cells > budget:
             raise _not_reached(size_ratio, accuracy, reached, f"the next refinement has {cells} cells", budget, memory, where)
         if coarse is None:
@@ -466,13 +378,14 @@ def adaptive_steady(
         levels.append(dict(fine.info, level="fine"))
         estimate = _pair_estimate(fine, coarse, order)
         levels[-1]["error_estimate"] = estimate.as_dict()
-        if _within(estimate, fine.grid, fine.density, accuracy):
+        moments = density_moments(fine.grid, fine.density)
+        if within(estimate, moments, accuracy):
             return AdaptiveSolution(fine, estimate, levels)
-        badness.append(_badness(estimate, fine.grid, fine.density))
-        if len(badness) > 1 and badness[-1] > STALL_FRACTION * badness[-2]:
+        history.append(badness(estimate, moments))
+        if len(history) > 1 and history[-1] > STALL_FRACTION * history[-2]:
             raise _not_reached(
-                size_ratio, accuracy, min(badness),
-                f"refining stopped reducing the error (estimates {', '.join(f'{b:.2g}' for b in badness)} on grids up to {cells} cells)",
+                size_ratio, accuracy, min(history),
+                f"refining stopped reducing the error (estimates {', '.join(f'{b:.2g}' for b in history)} on grids up to {cells} cells)",
                 budget, memory, concentration(fine, size_ratio, params),
             )  # fmt: skip
         best = fine
@@ -484,24 +397,12 @@ def adaptive_steady(
             coarse = None
         else:
             coarse = fine
-            x_edges, z_edges = _midpoints_added(x_edges), _midpoints_added(z_edges)
+            x_edges, z_edges = midpoints_added(x_edges), midpoints_added(z_edges)
 
 
 def _pair_estimate(fine: GridSolve, coarse: GridSolve, order: float) -> ErrorEstimate:
     """Richardson estimate of ``fine`` from the pair, plus its Picard iteration's distance from its fixed point (L1)."""
-    estimate = richardson_estimate(fine.grid, fine.density, coarse.grid, coarse.density, ratio=2.0, order=order)
-    iteration = fine.info.get("picard_error", 0.0)
-    if np.isfinite(iteration) and iteration > 0:  # the fine solve's distance from its own fixed point, in L1
-        estimate = dataclasses.replace(estimate, l1=estimate.l1 + iteration, method="richardson + picard")
-    return estimate
-
-
-def _badness(estimate: ErrorEstimate, grid: RectilinearGrid, density: np.ndarray) -> float:
-    """The largest of the relative width errors and the centroid errors over the widths (what ``accuracy`` bounds)."""
-    moments = density_moments(grid, density)
-    ratios = [estimate.relative_width]
-    ratios += [e / w if w > 0 else 0.0 for e, w in ((estimate.centroid_x, moments.std_x), (estimate.centroid_z, moments.std_z))]
-    return float(max(ratios))
+    return pair_estimate(fine.grid, fine.density, coarse.grid, coarse.density, order, fine.info.get("picard_error", 0.0))
 
 
 def _predicted_cells(grid: RectilinearGrid, solve: GridSolve, widths: tuple[float, float], scale: float) -> int:
@@ -509,8 +410,8 @@ def _predicted_cells(grid: RectilinearGrid, solve: GridSolve, widths: tuple[floa
     density = remap_density(solve.density, solve.grid.x_edges, solve.grid.z_edges, grid.x_edges, grid.z_edges)
     mass = np.where(grid.mask, density, 0.0) * grid.cell_area
     spacing = [scale * w / (2.0 * POINTS_PER_WIDTH) for w in widths]
-    rx = _axis_factors(grid.x, grid.dx, mass.sum(axis=1), spacing[0])
-    rz = _axis_factors(grid.z, grid.dz, mass.sum(axis=0), spacing[1])
+    rx = axis_factors(grid.x, grid.dx, mass.sum(axis=1), spacing[0])
+    rz = axis_factors(grid.z, grid.dz, mass.sum(axis=0), spacing[1])
     return int(rx.sum()) * int(rz.sum())
 
 
@@ -553,7 +454,7 @@ def _limit_solution(
         coarse_field = reconstructed_field(field, every_other_edge(x_edges), every_other_edge(z_edges))
     else:  # a masked data grid cannot be coarsened across its mask edges
         coarse_field = pilot_field
-        fine_field = reconstructed_field(field, _midpoints_added(x_edges), _midpoints_added(z_edges))
+        fine_field = reconstructed_field(field, midpoints_added(x_edges), midpoints_added(z_edges))
     coarse = solve_on_grid(coarse_field, size_ratio, params, scheme, _prolong(pilot, coarse_field.grid), solver, picard_tolerance=tolerance)
     levels.append(dict(coarse.info, level="coarse"))
     fine = solve_on_grid(fine_field, size_ratio, params, scheme, _prolong(coarse, fine_field.grid), solver, picard_tolerance=tolerance)
@@ -585,15 +486,9 @@ def _designed_edges(grid: RectilinearGrid, solve: GridSolve) -> tuple[np.ndarray
     density = remap_density(solve.density, solve.grid.x_edges, solve.grid.z_edges, grid.x_edges, grid.z_edges)
     rx, rz = design_factors(grid, density, 2.0 * POINTS_PER_WIDTH)
     if solve.grid.shape != grid.shape:  # never coarser than the solve it was designed from
-        previous_x = np.bincount(np.searchsorted(grid.x_edges, solve.grid.x, side="right") - 1, minlength=grid.shape[0])
-        previous_z = np.bincount(np.searchsorted(grid.z_edges, solve.grid.z, side="right") - 1, minlength=grid.shape[1])
+        previous_x, previous_z = subdivision_factors(grid, solve.grid)
         rx, rz = np.maximum(rx, previous_x), np.maximum(rz, previous_z)
-    return _refined_edges(grid, rx, rz)
-
-
-def _midpoints_added(edges: np.ndarray) -> np.ndarray:
-    """Every cell split in two."""
-    return np.sort(np.concatenate((edges, 0.5 * (edges[1:] + edges[:-1]))))
+    return refined_edges(grid, rx, rz)
 
 
 def _prolong(solve: GridSolve, grid: RectilinearGrid) -> np.ndarray:
@@ -643,8 +538,8 @@ def concentration(solve: GridSolve, size_ratio: float, params: SegregationModel)
     fx, fz = grid.faces.scatter(transport.face_drift(size_ratio, params), grid.shape)
     ux, uz = transport.cell_drift(size_ratio, params)
     mass = np.where(mask, solve.density, 0.0) * grid.cell_area
-    pilot_x = _conditional_width(grid.x, grid.dx, mass)
-    pilot_z = _conditional_width(grid.z, grid.dz, mass.T)
+    pilot_x = conditional_width(grid.x, grid.dx, mass)
+    pilot_z = conditional_width(grid.z, grid.dz, mass.T)
 
     def inside(a: int, b: int) -> bool:
         return 0 <= a < nx and 0 <= b < nz and bool(mask[a, b])

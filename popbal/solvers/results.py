@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -12,8 +12,10 @@ from popbal.closures import SegregationModel
 from popbal.fields.grid import RectilinearGrid
 from popbal.fields.kinematic import KinematicField
 from popbal.fields.remap import remap_density
+from popbal.io.result_files import ResultFiles
 from popbal.numerics.accuracy import DensityMoments, ErrorEstimate, density_moments
 from popbal.numerics.results import SegregationResult, SolveInfo
+from popbal.solvers.outputs import steady_files
 
 
 @dataclass(eq=False)
@@ -139,3 +141,14 @@ class IntruderDensity(SegregationResult):
     def select(self, k: int) -> np.ndarray:
         """Density of the k-th size, 1/m², shape (nx, nz)."""
         return self.density_xzs[..., k]
+
+    def _files(
+        self,
+        metadata: Mapping[str, Any],
+        *,
+        title: str | None,
+        stem: str | None,
+        extras: Sequence[Mapping[str, Any]] | None,
+        solution_grids: bool,
+    ) -> ResultFiles:
+        return steady_files(self, metadata, title=title, stem=stem, extras=extras, solution_grids=solution_grids)

@@ -16,6 +16,7 @@ from popbal.fields.reconstruction import reconstructed_field, subdivide_edges
 from popbal.fields.remap import remap_density
 from popbal.numerics.accuracy import ErrorEstimate, richardson_estimate
 from popbal.numerics.backends import SOLVERS, Solver, choose_solver, make_factorizer
+from popbal.numerics.grid_design import DEFAULT_ACCURACY
 from popbal.numerics.multilevel import multilevel_stationary_distribution
 from popbal.numerics.stationary import relative_residual, stationary_distribution
 from popbal.operator.schemes import ExponentialFitting, SolutionScheme, solution_scheme
@@ -27,9 +28,6 @@ from popbal.threads import limited_threads
 
 Resolution = Literal["auto", "field"]
 RESOLUTIONS: tuple[str, ...] = get_args(Resolution)
-
-#: Default accuracy: estimated relative error of the widths (and of the centroid, relative to the width).
-DEFAULT_ACCURACY = 0.02
 
 
 @limited_threads

@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import numbers
+import os
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -14,11 +15,12 @@ from tqdm.auto import tqdm
 
 from popbal.checks import require_time_stepping
 from popbal.closures import Closure, SegregationClosure, SegregationModel, StressScaling, resolve_model
-from popbal.errors import InputError
+from popbal.errors import InputError, InputTypeError
 from popbal.fields.grid import RectilinearGrid
 from popbal.fields.kinematic import KinematicField, require_field
 from popbal.fields.reconstruction import reconstructed_field, subdivide_edges
 from popbal.fields.remap import remap_density
+from popbal.io.result_files import ResultFiles, write_result_files
 from popbal.memory import require_grid_memory
 from popbal.numerics.accuracy import ErrorEstimate, richardson_estimate, second_resolution_field
 from popbal.numerics.corrected import CappedCorrection
@@ -28,6 +30,7 @@ from popbal.numerics.sparse_lu import OrderedLU
 from popbal.operator.schemes import CorrectedScheme, SolutionScheme, solution_scheme
 from popbal.operator.transport import IntruderTransport
 from popbal.solvers.initial import initial_density
+from popbal.solvers.outputs import evolution_files
 from popbal.threads import limited_threads
 
 #: Default implicit step, s: 2 000 steps for the paper's 100 s of flow.
@@ -115,6 +118,69 @@ class IntruderEvolution(SegregationResult):
     def density(self) -> np.ndarray:
         """Density at ``t_end``, 1/m², shape (nx, nz)."""
         return self.densities[-1]
+
+    @staticmethod
+    def write_runs(
+        runs: Sequence[IntruderEvolution],
+        folder: str | os.PathLike,
+        metadata: Mapping[str, Any] | None = None,
+        *,
+        title: str | None = None,
+        stem: str | None = None,
+        extras: Sequence[Mapping[str, Any]] | None = None,
+    ) -> dict[str, Any]:
+        """Write transient runs of one size each as one result: a VTU per size, one figure, one ``summary.json``.
+
+        ``popbal evolve --ratio 4.9,1.2`` writes its runs so; :meth:`write` writes one run
+        alone. Each size's summary entry holds ``size_ratio``, the peak and spread of the
+        density at ``t_end`` (m), ``mass_error``, ``solve_time_s`` (s), ``n_steps``,
+        ``error_estimate`` if estimated, and the name of its ``vtk`` file.
+
+        Parameters
+        ----------
+        runs : sequence of IntruderEvolution
+            The runs, on one field: their densities at ``t_end`` are written on the first run's field.
+        folder : path-like
+            Output folder, created if missing.
+        metadata : mapping, optional
+            Run configuration and versions; by default an empty configuration and the first
+            run's field provenance.
+        title : str, optional
+            Figure title prefix; ``"after <t_end> s"`` of the first run by default.
+        stem : str, optional
+            File-name stem; ``evolve`` by default.
+        extras : sequence of mapping, optional
+            Further entries for each size's summary entry and VTU metadata, one per run.
+
+        Returns
+        -------
+        dict
+            The summary that was written.
+
+        Raises
+        ------
+        InputTypeError
+            If ``runs`` is empty or holds anything but :class:`IntruderEvolution` runs, or
+            ``extras`` does not hold one mapping per run.
+        """
+        runs = list(runs)
+        if not runs or not all(isinstance(run, IntruderEvolution) for run in runs):
+            raise InputTypeError(f"write_runs writes IntruderEvolution runs only, got {[type(run).__name__ for run in runs]}")
+        files = evolution_files(runs, runs[0]._run_metadata(metadata), title=title, stem=stem, extras=extras)
+        return write_result_files(folder, files)
+
+    def _files(
+        self,
+        metadata: Mapping[str, Any],
+        *,
+        title: str | None,
+        stem: str | None,
+        extras: Sequence[Mapping[str, Any]] | None,
+        solution_grids: bool,
+    ) -> ResultFiles:
+        if solution_grids:
+            raise InputTypeError("solution_grids serves steady intruder results only")
+        return evolution_files([self], metadata, title=title, stem=stem, extras=extras)
 
 
 @limited_threads

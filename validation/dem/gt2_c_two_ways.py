@@ -3,16 +3,17 @@
     python validation/dem/gt2_c_two_ways.py     # after gt2_segregation.py; 326 s on one core (455 converged solves; machine shared)
 
 Writes ``validation/results/dem_gt2_c_two_ways.{md,json}``. The method is that of
-``validation/dem/c_two_ways.py`` (its functions, imported), on the GT2 cell:
+``validation/dem/c_two_ways.py`` (:mod:`popbal.fitting.descending_scan`, with the settings of
+``c_fits.py``), on the GT2 cell:
 
 - **Field**: the merged field of the four GT2 intruder runs (``gt2_s4.9``,
-  ``gt2_s4.9b``, ``gt2_mixa``, ``gt2_mixb``; ``gt2_segregation.merged_run``),
+  ``gt2_s4.9b``, ``gt2_mixa``, ``gt2_mixb``; :func:`popbal.dem.velocity_study.merged_run`),
   made in memory by :func:`popbal.dem.field.dem_field` (no data set is written
   under ``grids/``).
 - **Histograms**: each size's tracks, selected by their own size ratio in the
   runs (1.6, 2.1, 3.4 from ``gt2_mixa`` and ``gt2_mixb``, three each in one
   run; 4.9 from ``gt2_s4.9`` and ``gt2_s4.9b``), binned on the field's cells
-  per 10 s stretch of each track (``c_two_ways.unit_histograms``).
+  per 10 s stretch of each track (:func:`popbal.dem.unit_histograms.unit_histograms`).
 - **Direct**: c = 1/β of the kinetic-stress form ``û = β (1 − f)∇·K`` on the
   GT2 field (interior blocks, lag 0.1 s), per size and pooled, read from
   ``validation/results/dem_gt2_segregation.json``; intervals: the block
@@ -38,38 +39,39 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from c_two_ways import (  # the histogram fit of the disk-belt cell, reused
+from c_fits import (  # the settings and report rows shared with c_two_ways.py
     C_BOUNDS,
     N_BOOT,
     PER_DECADE,
     REFERENCE_PER_DECADE,
-    Model,
-    _c,
-    bootstrap,
+    UNIT,
     comparison_row,
     comparison_rows,
-    direct_estimate,
-    kl,
-    pooled_histogram_fit,
-    probabilities,
-    refine,
-    unit_histograms,
-    write_record,
+    format_c,
+    geometric_grid,
+    size_scan,
 )
-from gt2_segregation import GT2_FIELD, GT2_RUNS, MAIN_LAG, RESULTS, SURFACE_GRAINS, merged_run, size_tracks, stored
+from gt2_segregation import GT2_FIELD, GT2_RUNS, MAIN_LAG, RESULTS, RUNS, SURFACE_GRAINS, stored  # the GT2 study's runs
 
-from popbal.dem.field import dem_field
-from popbal.fitting.distances import density_probabilities
+from popbal.dem import StoredRun, load_run
+from popbal.dem.active_cells import ActiveCells, active_cells
+from popbal.dem.field import DEMFieldReport, dem_field
+from popbal.dem.run_tracks import merged_run, sample_interval, size_tracks
+from popbal.dem.unit_histograms import unit_histograms
+from popbal.fields.kinematic import KinematicField
+from popbal.fitting.descending_scan import histogram_c, kl_misfit, refine_c
+from popbal.fitting.distances import probability_distance
+from popbal.fitting.velocity_fits import direct_drag_rate
+from popbal.io.atomic import write_text_atomic
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # validation/: the shared provenance record
-from provenance import provenance  # noqa: E402
+from provenance import provenance, with_provenance_line  # noqa: E402
 
 VARIANT = "interior"
 FORM = "kinetic_stress"
@@ -77,31 +79,21 @@ FORM = "kinetic_stress"
 BOOTSTRAP_SEED = 3
 
 
+def load_runs(names: tuple[str, ...]) -> list[StoredRun]:
+    """The stored runs ``names``."""
+    return [load_run(RUNS / f"{name}.npz") for name in names]
+
+
+def fit_field(field_names: tuple[str, ...]) -> tuple[KinematicField, DEMFieldReport, ActiveCells]:
+    """The merged GT2 field, its DEM report and its active cells (surface layer: within SURFACE_GRAINS grains of the free surface)."""
+    runs = load_runs(field_names)
+    field, report = dem_field(merged_run(runs))
+    return field, report, active_cells(field, report, float(runs[0].provenance["cell"]["diameter"]), SURFACE_GRAINS)
+
+
 def l1(p: np.ndarray, q: np.ndarray) -> float:
     """Σ |p − q| of two cell probabilities."""
-    return float(np.abs(p - q).sum())
-
-
-def where_mass(p: np.ndarray, x: np.ndarray, z: np.ndarray, top: np.ndarray) -> dict[str, Any]:
-    """Centroid (m) of cell probabilities ``p`` and their share in the surface layer (cells flagged ``top``)."""
-    return {"centroid": [float(p @ x), float(p @ z)], "surface_layer": float(p[top].sum())}
-
-
-def fit_field(field_names: tuple[str, ...]) -> tuple[Any, Any, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """The merged GT2 field and what the fits need on its active cells.
-
-    Returns the field, its DEM report, the uniform density's cell probabilities,
-    the cell centres x and z (m), and the mask of the surface layer (cells within
-    :data:`SURFACE_GRAINS` grains of the free surface), each on the active cells.
-    """
-    field, report = dem_field(merged_run(field_names))
-    grid = field.grid
-    uniform = density_probabilities(grid, np.where(grid.mask, 1.0, 0.0)[..., None])[:, 0]
-    x = np.broadcast_to(grid.x[:, None], grid.shape)[grid.mask]
-    z = np.broadcast_to(grid.z[None, :], grid.shape)[grid.mask]
-    diameter = float(merged_run(field_names[:1]).provenance["cell"]["diameter"])
-    top = grid.z[None, :] > (np.asarray(report.free_surface)[:, None] - SURFACE_GRAINS * diameter)
-    return field, report, uniform, x, z, np.broadcast_to(top, grid.shape)[grid.mask]
+    return float(probability_distance(p, q, "l1"))
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -119,14 +111,12 @@ def main(argv: list[str] | None = None) -> None:
         raise ValueError(
             f"dem_gt2_segregation.json used the field {direct['field_runs']}, the run files are {field_names}; run gt2_segregation.py"
         )
-    field, report, uniform, x, z, top = fit_field(field_names)
+    field, report, cells = fit_field(field_names)
     grid = field.grid
     lag = str(MAIN_LAG)
-    n_c = round(PER_DECADE * math.log10(C_BOUNDS[1] / C_BOUNDS[0])) + 1
-    c_grid = np.geomspace(*C_BOUNDS, n_c)
-    c_reference = np.geomspace(*C_BOUNDS, round(REFERENCE_PER_DECADE * math.log10(C_BOUNDS[1] / C_BOUNDS[0])) + 1)
+    grid_c, grid_reference = geometric_grid(PER_DECADE), geometric_grid(REFERENCE_PER_DECADE)
 
-    sizes, models, references, units, groups = [], [], [], [], []
+    sizes, scans, references, units = [], [], [], []
     for ratio, runs in GT2_RUNS.items():
         label = f"{ratio:g}"
         runs = stored(runs)
@@ -138,68 +128,75 @@ def main(argv: list[str] | None = None) -> None:
                 f"s/s̄ = {label}: dem_gt2_segregation.json has runs {entry['runs']}, the run files {runs}; run gt2_segregation.py"
             )
         tau = float(entry["tau"])
-        tracks, _, interval = size_tracks(runs, ratio)
-        counts, group = unit_histograms(grid, list(zip(runs, tracks)), ratio, interval)
-        total = probabilities(counts.sum(axis=0))
-        model = Model(field, ratio, tau, "higher", c_grid)
-        model.explore(total)
-        whole = refine([model], [total])
-        per_run = [{"run": name, **refine([model], [probabilities(counts[group == g].sum(axis=0))])} for g, name in enumerate(runs)]
-        spread = bootstrap([model], [counts], np.random.default_rng([BOOTSTRAP_SEED, round(100 * ratio)]), args.bootstrap, whole)
+        loaded = load_runs(runs)
+        histograms = unit_histograms(grid, size_tracks(loaded, ratio), ratio, sample_interval(loaded), UNIT)
+        total = histograms.probabilities()
+        scan = size_scan(field, ratio, tau, "higher", grid_c)
+        scan.explore(total)
+        found = histogram_c([scan], [histograms], np.random.default_rng([BOOTSTRAP_SEED, round(100 * ratio)]), args.bootstrap)
+        per_run = [{"run": name, **item.to_dict()} for name, item in zip(runs, found.per_run, strict=True)]
         reference_fit = None
         if not args.no_reference:
-            reference = Model(field, ratio, tau, "lower", c_reference)
+            reference = size_scan(field, ratio, tau, "lower", grid_reference)
             reference.explore(total)
-            reference_fit = refine([reference], [total])
+            reference_fit = refine_c([reference], [total]).to_dict()
             references.append(reference)
-        run_probabilities = [probabilities(counts[group == g].sum(axis=0)) for g in range(len(runs))]
-        c_direct = 1.0 / float(entry["lags"][lag][VARIANT][FORM]["coefficient"])
-        best = model.probabilities(whole["c"])
-        at_direct = model.probabilities(c_direct) if c_direct > 0 else None
+        run_probabilities = [histograms.run_probabilities(g) for g in range(len(runs))]
+        fit = entry["lags"][lag][VARIANT][FORM]
+        c_direct = 1.0 / float(fit["coefficient"])
+        best = scan.probabilities(found.estimate.c)
+        at_direct = scan.probabilities(c_direct) if c_direct > 0 else None
         distances = {
             "l1_best_c": l1(total, best),
             "l1_direct_c": None if at_direct is None else l1(total, at_direct),
-            "l1_uniform": l1(total, uniform),
+            "l1_uniform": l1(total, cells.uniform),
             "l1_between_runs": l1(*run_probabilities[:2]) if len(runs) > 1 else None,
-            "kl_best_c": float(kl(total, best)),
-            "kl_direct_c": None if at_direct is None else float(kl(total, at_direct)),
-            "kl_uniform": float(kl(total, uniform)),
+            "kl_best_c": float(kl_misfit(total, best)),
+            "kl_direct_c": None if at_direct is None else float(kl_misfit(total, at_direct)),
+            "kl_uniform": float(kl_misfit(total, cells.uniform)),
         }
         mass = {
-            "dem": where_mass(total, x, z, top),
-            "best_c": where_mass(best, x, z, top),
-            "direct_c": None if at_direct is None else where_mass(at_direct, x, z, top),
+            "dem": cells.where(total),
+            "best_c": cells.where(best),
+            "direct_c": None if at_direct is None else cells.where(at_direct),
         }
-        models.append(model)
-        units.append(counts)
-        groups.append(group)
+        scans.append(scan)
+        units.append(histograms)
         sizes.append(
             {
                 "size_ratio": ratio,
                 "runs": list(runs),
                 "tau": tau,
-                "units": int(len(counts)),
-                "samples": int(counts.sum()),
-                "direct": direct_estimate(entry["lags"][lag][VARIANT][FORM]),
-                "histogram": {**whole, **spread, "per_run": per_run, "lowest_c_solved": float(c_grid[model.lowest])},
+                "units": histograms.n_units,
+                "samples": int(histograms.counts.sum()),
+                "direct": direct_drag_rate(fit["coefficient"], fit.get("interval"), fit.get("per_run", []), fit["r2"]).to_dict(),
+                "histogram": {**found.to_dict(), "per_run": per_run, "lowest_c_solved": float(grid_c[scan.lowest])},
                 "histogram_towards_lower": reference_fit,
                 "distances": distances,
                 "where": mass,
-                "field_grid_solves": model.field_grid_solves,
+                "field_grid_solves": scan.probabilities.fallback_solves,
             }
         )
+        whole = found.estimate
         print(
-            f"s/s̄ = {label}: τ = {tau:.3f} s, direct c = {1 / entry['lags'][lag][VARIANT][FORM]['coefficient']:.3g}, "
-            f"histogram c = {_c(whole['c'], whole['on_bound'])} (runs {', '.join(_c(p['c'], p['on_bound']) for p in per_run)}), "
-            f"{model.solves} solves, {time.perf_counter() - start:.0f} s",
+            f"s/s̄ = {label}: τ = {tau:.3f} s, direct c = {c_direct:.3g}, "
+            f"histogram c = {format_c(whole.c, whole.on_bound)} (runs {', '.join(format_c(p.c, p.on_bound) for p in found.per_run)}), "
+            f"{scan.probabilities.solves} solves, {time.perf_counter() - start:.0f} s",
             flush=True,
         )
 
+    pooled_fit = histogram_c(scans, units, np.random.default_rng(BOOTSTRAP_SEED), args.bootstrap)
+    n_sets = max(histograms.n_runs for histograms in units)
+    run_sets = [[size["runs"][g] for size in sizes if g < len(size["runs"])] for g in range(n_sets)]
+    pooled_direct = direct["pooled"]["lags"][lag][VARIANT][FORM]
     pooled = {
-        "direct": direct_estimate(direct["pooled"]["lags"][lag][VARIANT][FORM]),
-        "histogram": pooled_histogram_fit(
-            models, units, groups, [size["runs"] for size in sizes], np.random.default_rng(BOOTSTRAP_SEED), args.bootstrap
-        ),
+        "direct": direct_drag_rate(
+            pooled_direct["coefficient"], pooled_direct.get("interval"), pooled_direct.get("per_run", []), pooled_direct["r2"]
+        ).to_dict(),
+        "histogram": {
+            **pooled_fit.to_dict(),
+            "per_run": [{"runs": names, **item.to_dict()} for names, item in zip(run_sets, pooled_fit.per_run, strict=True)],
+        },
     }
     refined = [size["histogram"] for size in sizes] + [pooled["histogram"]]
     refined += [run for item in refined for run in item["per_run"]]
@@ -210,16 +207,21 @@ def main(argv: list[str] | None = None) -> None:
         "field": {"surface_tilt": report.surface_tilt, "belt_slip": report.belt_slip, "shape": list(grid.shape)},
         "segregation": {"file": args.segregation.name, "lag": MAIN_LAG * segregation["sample_interval"], "blocks": VARIANT, "form": FORM},
         "c_bounds": list(C_BOUNDS),
-        "c_grid_points": int(n_c),
+        "c_grid_points": int(grid_c.size),
         "n_bootstrap": args.bootstrap,
         "largest_parabola_error": max(finite) if finite else None,
         "sizes": sizes,
         "pooled": pooled,
-        "steady_solves": int(sum(model.solves for model in models + references)),
+        "steady_solves": int(sum(scan.probabilities.solves for scan in scans + references)),
         "wall_time": time.perf_counter() - start,
         "provenance": provenance(__file__),
     }
-    write_record(args.output, "dem_gt2_c_two_ways", record, markdown(record))
+    args.output.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(args.output / "dem_gt2_c_two_ways.json", json.dumps(record, indent=2, default=float) + "\n")
+    text = markdown(record)
+    write_text_atomic(args.output / "dem_gt2_c_two_ways.md", with_provenance_line(text, record["provenance"]))
+    print(text)
+    print(f"wall time {record['wall_time']:.0f} s")
 
 
 def markdown(record: dict[str, Any]) -> str:

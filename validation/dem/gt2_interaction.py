@@ -14,8 +14,8 @@ intruder of the same run, in bulk grain diameters d = 6.6 mm:
 A velocity sample at frame t is a centred difference over t − L … t + L (L = 0.1 s);
 it is kept if the gap stays above the threshold over that whole window.
 
-**Fits.** Those of ``gt2_segregation.py`` (its functions: ``field_setup``,
-``sample_part``, ``interval_fits``, ``fit_forms``), on the GT2 field (all four
+**Fits.** Those of ``gt2_segregation.py`` (:mod:`popbal.dem.velocity_study` and
+:mod:`popbal.fitting.velocity_fits`, with its settings), on the GT2 field (all four
 runs merged), interior blocks, lag 0.1 s, each size at its measured τ, the
 200-resample block bootstrap of 10 s stretches with the same seeds: each form
 alone and kinetic stress beside shear_gravity, on all samples (reproducing
@@ -42,7 +42,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from gt2_segregation import (
+from gt2_segregation import (  # the GT2 study's runs and settings
+    BLOCK,
     BOOTSTRAP_SEED,
     COMBINED,
     GT2_FIELD,
@@ -51,28 +52,24 @@ from gt2_segregation import (
     N_BOOT,
     RESULTS,
     RUNS,
+    SURFACE_GRAINS,
     UNIT,
-    _interval,
-    bootstrap_statistic,
-    field_setup,
-    fit_forms,
-    interval_fits,
-    sample_part,
-    size_tracks,
     stored,
 )
-from segregation import _plain
 
 from popbal.dem import load_run
-from popbal.dem.segregation import FORMS, cell_values, centred_velocities, unit_bootstrap
+from popbal.dem.run_tracks import sample_interval, size_tracks
+from popbal.dem.segregation import FORMS, unit_bootstrap
+from popbal.dem.velocity_study import SizePart, VelocitySetup, lag_samples, observe_blocks, run_setup, size_part
+from popbal.fitting.velocity_fits import FitsWithIntervals, fit_blocks, fits_with_intervals, pair_name
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # validation/: the shared provenance record
 from provenance import provenance, with_provenance_line  # noqa: E402
 
 #: Kept: samples whose nearest other intruder stays farther than this (surface gap, bulk diameters) over the velocity window.
 THRESHOLDS = (1.0, 2.0, 3.0)
-PAIR = " + ".join(COMBINED[0])
-#: The statistics of bootstrap_statistic reported here: index in its list and label.
+PAIR = pair_name(COMBINED[0])
+#: The statistics of BlockFits.statistic reported here: index in its list and label.
 REPORTED = {
     "kinetic_stress": FORMS.index("kinetic_stress"),
     "shear_gravity": FORMS.index("shear_gravity"),
@@ -130,24 +127,49 @@ def sample_gaps(run_names: tuple[str, ...], ratio: float, diameter: float, lag: 
     return np.concatenate(out)
 
 
-def summary(fits: dict[str, Any]) -> dict[str, Any]:
+def interior_fits(parts: list[SizePart], setup: VelocitySetup, rng: np.random.Generator) -> FitsWithIntervals:
+    """The fits of gt2_segregation.py on the interior blocks, with the block bootstrap, per run and (one part) per intruder."""
+    return fits_with_intervals(
+        lambda weights: observe_blocks(parts, weights, setup),
+        [part.sums.unit_group for part in parts],
+        setup.masks["interior"],
+        rng,
+        N_BOOT,
+        pairs=COMBINED,
+        track_of_unit=parts[0].track_of_unit if len(parts) == 1 else None,
+    )
+
+
+def summary(found: FitsWithIntervals) -> dict[str, Any]:
     """β and 95 % of kinetic_stress and shear_gravity alone and of the pair, with the per-run values."""
-    ks, sg, pair = fits["kinetic_stress"], fits["shear_gravity"], fits[PAIR]
-    return {
-        "samples": fits["samples"],
-        "kinetic_stress": {key: ks[key] for key in ("coefficient", "interval", "per_run", "per_track", "r2", "n_blocks")},
-        "shear_gravity": {key: sg[key] for key in ("coefficient", "interval", "per_run", "per_track", "r2", "n_blocks")},
-        "pair": {key: pair[key] for key in ("coefficients", "intervals", "per_run", "r2")},
+    record: dict[str, Any] = {"samples": found.fits.samples}
+    for name in ("kinetic_stress", "shear_gravity"):
+        fit = found.fits.forms[name]
+        record[name] = {
+            "coefficient": fit.coefficient,
+            "interval": found.interval(name),
+            "per_run": [item.forms[name].coefficient for item in found.per_run],
+            "per_track": [item.forms[name].coefficient for item in found.per_track],
+            "r2": fit.r2,
+            "n_blocks": fit.n_blocks,
+        }
+    pair = found.fits.pairs[PAIR]
+    record["pair"] = {
+        "coefficients": pair.coefficients.tolist(),
+        "intervals": found.pair_intervals(COMBINED[0]),
+        "per_run": [item.pairs[PAIR].coefficients.tolist() for item in found.per_run],
+        "r2": pair.r2,
     }
+    return record
 
 
-def statistic(parts: list[Any], weights: list[np.ndarray], setup: Any) -> np.ndarray:
-    """The reported coefficients of bootstrap_statistic for one set of parts."""
-    values = bootstrap_statistic(fit_forms(parts, weights, setup.masks["interior"], setup))
+def statistic(parts: list[SizePart], weights: list[np.ndarray | None], setup: VelocitySetup) -> np.ndarray:
+    """The reported coefficients of BlockFits.statistic for one set of parts."""
+    values = fit_blocks(observe_blocks(parts, weights, setup), setup.masks["interior"], COMBINED).statistic()
     return np.array([values[k] for k in REPORTED.values()])
 
 
-def compare(all_parts: list[Any], kept_parts: list[Any], setup: Any, rng: np.random.Generator) -> dict[str, Any]:
+def compare(all_parts: list[SizePart], kept_parts: list[SizePart], setup: VelocitySetup, rng: np.random.Generator) -> dict[str, Any]:
     """The change kept − all of the reported coefficients, and its 95 % interval (both on the same resamples)."""
     point = statistic(kept_parts, [None] * len(kept_parts), setup) - statistic(all_parts, [None] * len(all_parts), setup)
     draws = unit_bootstrap(
@@ -158,6 +180,12 @@ def compare(all_parts: list[Any], kept_parts: list[Any], setup: Any, rng: np.ran
     )
     low, high = np.percentile(draws, [2.5, 97.5], axis=0)
     return {name: {"change": float(point[k]), "interval": [float(low[k]), float(high[k])]} for k, name in enumerate(REPORTED)}
+
+
+def kept_coefficients(parts: list[SizePart], setup: VelocitySetup) -> dict[str, float]:
+    """kinetic_stress and shear_gravity alone on the parts (all their units)."""
+    fits = fit_blocks(observe_blocks(parts, [None] * len(parts), setup), setup.masks["interior"], COMBINED)
+    return {name: fits.forms[name].coefficient for name in ("kinetic_stress", "shear_gravity")}
 
 
 def neighbours(diameter: float) -> dict[str, Any]:
@@ -207,13 +235,12 @@ def main() -> None:
     field_names = stored(GT2_FIELD)
     if segregation["field_runs"] != list(field_names):
         raise ValueError(f"dem_gt2_segregation.json used the field {segregation['field_runs']}, the run files are {field_names}")
-    full = field_setup(field_names)
-    setup = dataclasses.replace(full, masks={"interior": full.masks["interior"]})
+    setup = run_setup([load_run(RUNS / f"{name}.npz") for name in field_names], block=BLOCK, surface_grains=SURFACE_GRAINS)
     lag = MAIN_LAG
     sizes: dict[str, Any] = {}
-    parts: dict[str, list[Any]] = {"all": []} | {f"{t:g}": [] for t in THRESHOLDS}
-    local_parts: dict[str, list[Any]] = {f"{t:g}": [] for t in THRESHOLDS}
-    placebo_parts: dict[str, list[Any]] = {f"{t:g}": [] for t in THRESHOLDS}
+    parts: dict[str, list[SizePart]] = {"all": []} | {f"{t:g}": [] for t in THRESHOLDS}
+    local_parts: dict[str, list[SizePart]] = {f"{t:g}": [] for t in THRESHOLDS}
+    placebo_parts: dict[str, list[SizePart]] = {f"{t:g}": [] for t in THRESHOLDS}
     for ratio, runs in GT2_RUNS.items():
         runs = stored(runs)
         if not runs:
@@ -221,19 +248,20 @@ def main() -> None:
         label = f"{ratio:g}"
         stored_entry = segregation["sizes"][label]
         tau = float(stored_entry["tau"])
-        tracks, _, interval = size_tracks(runs, ratio)
-        samples = centred_velocities(tracks, interval, lag, UNIT)
-        values = cell_values(full.field.grid, full.arrays, samples.position)
-        gap = sample_gaps(runs, ratio, full.diameter, lag)
-        placebo_gap = sample_gaps(runs, ratio, full.diameter, lag, other_run=True)
+        loaded = [load_run(RUNS / f"{name}.npz") for name in runs]
+        interval = sample_interval(loaded)
+        samples, values = lag_samples(setup, size_tracks(loaded, ratio), interval, lag, UNIT)
+        gap = sample_gaps(runs, ratio, setup.diameter, lag)
+        placebo_gap = sample_gaps(runs, ratio, setup.diameter, lag, other_run=True)
         if gap.size != samples.position.shape[0]:
             raise RuntimeError("the gaps and the velocity samples are out of step")
         seed = [BOOTSTRAP_SEED, 100, round(100 * ratio)]
-        whole = sample_part(full, samples, values, ratio, tau)
-        all_fits = interval_fits([whole], setup, np.random.default_rng(seed), intervals=True)["interior"]
+        whole = size_part(setup, samples, values, ratio, tau)
+        all_fits = interior_fits([whole], setup, np.random.default_rng(seed))
         reference = stored_entry["lags"][str(lag)]["interior"]
         for name in ("kinetic_stress", "shear_gravity"):
-            if all_fits[name]["coefficient"] != reference[name]["coefficient"] or all_fits[name]["interval"] != reference[name]["interval"]:
+            coefficient, interval_ = all_fits.fits.forms[name].coefficient, all_fits.interval(name)
+            if coefficient != reference[name]["coefficient"] or interval_ != reference[name]["interval"]:
                 raise RuntimeError(f"{label}: the all-samples {name} fit differs from dem_gt2_segregation.json; rerun gt2_segregation.py")
         parts["all"].append(whole)
         entry: dict[str, Any] = {
@@ -246,22 +274,18 @@ def main() -> None:
         }
         for threshold in THRESHOLDS:
             keep = gap > threshold
-            kept = sample_part(full, samples, values, ratio, tau, keep)
+            kept = size_part(setup, samples, values, ratio, tau, keep)
             local = dataclasses.replace(kept, density=None)
-            fits = interval_fits([kept], setup, np.random.default_rng(seed), intervals=True)["interior"]
-            local_fits = fit_forms([local], [None], setup.masks["interior"], setup)
+            fits = interior_fits([kept], setup, np.random.default_rng(seed))
             entry["kept"][f"{threshold:g}"] = {
                 "share_of_samples": float(keep.mean()),
-                "share_of_block_weight": fits["samples"] / all_fits["samples"],
+                "share_of_block_weight": fits.fits.samples / all_fits.fits.samples,
                 **summary(fits),
                 "change": compare([whole], [kept], setup, np.random.default_rng([*seed, 7])),
-                "density_of_kept": {
-                    "kinetic_stress": local_fits["kinetic_stress"]["coefficient"],
-                    "shear_gravity": local_fits["shear_gravity"]["coefficient"],
-                },
+                "density_of_kept": kept_coefficients([local], setup),
             }
             placebo_keep = placebo_gap > threshold
-            placebo = sample_part(full, samples, values, ratio, tau, placebo_keep)
+            placebo = size_part(setup, samples, values, ratio, tau, placebo_keep)
             entry["kept"][f"{threshold:g}"]["other_run_filter"] = {
                 "share_of_samples": float(placebo_keep.mean()),
                 "change": compare([whole], [placebo], setup, np.random.default_rng([*seed, 7])),
@@ -273,48 +297,48 @@ def main() -> None:
         print(f"s/s̄ = {label}: {time.perf_counter() - start:.0f} s", flush=True)
 
     rng_seed = [BOOTSTRAP_SEED, 100]
-    pooled_all = interval_fits(parts["all"], setup, np.random.default_rng(rng_seed), intervals=True)["interior"]
+    pooled_all = interior_fits(parts["all"], setup, np.random.default_rng(rng_seed))
     reference = segregation["pooled"]["lags"][str(lag)]["interior"]
-    if pooled_all["kinetic_stress"]["coefficient"] != reference["kinetic_stress"]["coefficient"]:
+    if pooled_all.fits.forms["kinetic_stress"].coefficient != reference["kinetic_stress"]["coefficient"]:
         raise RuntimeError("the pooled all-samples fit differs from dem_gt2_segregation.json; rerun gt2_segregation.py")
     pooled: dict[str, Any] = {"all": summary(pooled_all), "kept": {}}
     total = sum(part.sums.counts.sum() for part in parts["all"])
     for threshold in THRESHOLDS:
         key = f"{threshold:g}"
-        fits = interval_fits(parts[key], setup, np.random.default_rng(rng_seed), intervals=True)["interior"]
-        local_fits = fit_forms(local_parts[key], [None] * len(local_parts[key]), setup.masks["interior"], setup)
+        fits = interior_fits(parts[key], setup, np.random.default_rng(rng_seed))
         pooled["kept"][key] = {
             "share_of_samples": float(sum(part.sums.counts.sum() for part in parts[key]) / total),
-            "share_of_block_weight": fits["samples"] / pooled_all["samples"],
+            "share_of_block_weight": fits.fits.samples / pooled_all.fits.samples,
             **summary(fits),
             "change": compare(parts["all"], parts[key], setup, np.random.default_rng([*rng_seed, 7])),
             "other_run_filter": {
                 "share_of_samples": float(sum(part.sums.counts.sum() for part in placebo_parts[key]) / total),
                 "change": compare(parts["all"], placebo_parts[key], setup, np.random.default_rng([*rng_seed, 7])),
             },
-            "density_of_kept": {
-                "kinetic_stress": local_fits["kinetic_stress"]["coefficient"],
-                "shear_gravity": local_fits["shear_gravity"]["coefficient"],
-            },
+            "density_of_kept": kept_coefficients(local_parts[key], setup),
         }
     record = {
         "command": "python validation/dem/gt2_interaction.py",
         "field_runs": list(field_names),
         "lag_seconds": lag * interval,
         "distance": "surface gap to the nearest other intruder of the run over the bulk diameter d, smallest over the velocity window",
-        "diameter": full.diameter,
+        "diameter": setup.diameter,
         "thresholds": list(THRESHOLDS),
         "sizes": sizes,
         "pooled": pooled,
-        "neighbours": neighbours(full.diameter),
+        "neighbours": neighbours(setup.diameter),
     }
     record["wall_time"] = time.perf_counter() - start
     record["provenance"] = provenance(__file__)
-    (RESULTS / "dem_gt2_interaction.json").write_text(json.dumps(_plain(record), indent=2) + "\n", encoding="utf-8")
+    (RESULTS / "dem_gt2_interaction.json").write_text(json.dumps(record, indent=2) + "\n", encoding="utf-8")
     text = markdown(record)
     (RESULTS / "dem_gt2_interaction.md").write_text(with_provenance_line(text, record["provenance"]), encoding="utf-8")
     print(text)
     print(f"wall time {record['wall_time']:.0f} s")
+
+
+def _interval(values: list[float]) -> str:
+    return "[{:+.3g}, {:+.3g}]".format(*values)
 
 
 def _beta(value: float, interval: list[float]) -> str:

@@ -5,8 +5,9 @@
     #   363 s of them the one at s/s̄ = 4.9 and the pooled pair
 
 Writes ``validation/results/dem_gt2_joint_fit.{md,json}``. The same field, histograms,
-closure and misfit as ``validation/dem/gt2_c_two_ways.py`` (its functions and those of
-``validation/dem/c_two_ways.py``, imported): the merged field of the four GT2 runs, each
+closure and misfit as ``validation/dem/gt2_c_two_ways.py`` (:mod:`popbal.fitting.descending_scan`:
+the 2D fit is its :class:`~popbal.fitting.descending_scan.JointScan` and
+:func:`~popbal.fitting.descending_scan.fit_c_tau`): the merged field of the four GT2 runs, each
 size's tracks binned per 10 s stretch, ``KineticStressSegregation("higher")``, and the KL
 misfit (maximum likelihood) of popbal's steady density to the histogram. There τ is held
 at each size's measured value (τ = D/(f ⟨p_k⟩)) and only c is fitted; here both are free:
@@ -29,7 +30,7 @@ of the scan and the refinements is therefore on the field's 4 mm grid with the c
 scheme (``resolution="field"``, ``scheme="corrected"``, about 0.05 s a solve; NaN, so
 infinite KL, where it is ill-conditioned). The check: at the best pair of every size and
 of the pool, and at the measured τ with the c of gt2_c_two_ways.py, the converged solve
-(``c_two_ways.Model``, falling back to the field's grid with exponential fitting where
+(``c_fits.converged_probabilities``, falling back to the field's grid with exponential fitting where
 the accuracy cannot be reached) gives the KL, L1 and surface share beside the field-grid
 ones.
 
@@ -64,7 +65,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import signal
 import sys
 import time
@@ -72,114 +72,52 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from c_two_ways import Model, kl, probabilities, refine, unit_histograms, write_record
-from gt2_c_two_ways import fit_field, l1, where_mass
-from gt2_segregation import GT2_FIELD, GT2_RUNS, RESULTS, SURFACE_GRAINS, size_tracks, stored
-from scipy.optimize import minimize
+from c_fits import UNIT, converged_probabilities, geometric_grid  # the settings and converged solve of gt2_c_two_ways.py
+from gt2_segregation import GT2_FIELD, GT2_RUNS, RESULTS, RUNS, SURFACE_GRAINS, stored  # the GT2 study's runs
 
-from popbal import steady_intruder
-from popbal.fitting.distances import density_probabilities
-from popbal.numerics.stationary import IllConditionedSteadyState
+from popbal.closures import KineticStressSegregation, SegregationModel
+from popbal.dem import load_run
+from popbal.dem.active_cells import active_cells
+from popbal.dem.field import dem_field
+from popbal.dem.run_tracks import merged_run, sample_interval, size_tracks
+from popbal.dem.unit_histograms import unit_histograms
+from popbal.fields.kinematic import KinematicField
+from popbal.fitting.descending_scan import DescendingScan, SteadyProbabilities, kl_misfit, refine_c
+from popbal.fitting.distances import probability_distance
+from popbal.fitting.joint_scan import JointScan, fit_c_tau
+from popbal.io.atomic import write_text_atomic
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # validation/: the shared provenance record
-from provenance import provenance  # noqa: E402
+from provenance import provenance, with_provenance_line  # noqa: E402
 
 #: Search ranges of c (1/s) and τ (s), and grid points per decade of each.
 C_BOUNDS = (1.0, 1000.0)
 TAU_BOUNDS = (1e-4, 1.0)
 PER_DECADE = 8
-#: Tolerance of the Nelder–Mead refinement in log c and log τ.
+#: Tolerance of the Nelder–Mead refinement in log c and log τ, and its largest number of evaluations.
 XATOL = 2e-3
 FATOL = 1e-6
+MAXFEV = 200
 #: Longest converged check solve, s (the rest are recorded as timed out).
 CHECK_SECONDS = 600
+#: Every solve of the scan and the refinements: the field's grid, the corrected scheme.
+FIELD_GRID = {"resolution": "field", "scheme": "corrected", "estimate_error": False}
 
 
-class FieldModel(Model):
-    """:class:`c_two_ways.Model` with every density solved on the field's grid by the corrected scheme."""
-
-    def probabilities(self, c: float) -> np.ndarray:
-        self.solves += 1
-        try:
-            result = steady_intruder(
-                self.field,
-                self.ratio,
-                c=float(c),
-                tau=self.tau,
-                segregation=self.segregation,
-                resolution="field",
-                scheme="corrected",
-                estimate_error=False,
-            )
-        except (IllConditionedSteadyState, np.linalg.LinAlgError, FloatingPointError):
-            return np.full(int(self.field.grid.mask.sum()), np.nan)
-        p = density_probabilities(self.field.grid, result.density_xzs)[:, 0]
-        return p if np.all(np.isfinite(p)) and p.min() >= 0 else np.where(p >= 0, p, np.nan)
+def field_probabilities(field: KinematicField, ratio: float, tau: float) -> SteadyProbabilities:
+    """Steady probabilities towards higher K at τ (s) on the field's grid (corrected scheme; NaN where it fails)."""
+    model = SegregationModel(tau=tau, segregation=KineticStressSegregation("higher"))
+    return SteadyProbabilities(field, ratio, model, solve_options=FIELD_GRID)
 
 
-class Joint:
-    """Field-grid probabilities of one size on the (τ, c) grid, and at any (c, τ) (cached)."""
-
-    def __init__(self, field: Any, ratio: float, c_grid: np.ndarray, tau_grid: np.ndarray) -> None:
-        self.field, self.ratio, self.c_grid, self.tau_grid = field, ratio, c_grid, tau_grid
-        self.cache: dict[tuple[float, float], np.ndarray] = {}
-        self.solves = 0
-        rows = []
-        for tau in tau_grid:
-            model = FieldModel(field, ratio, float(tau), "higher", c_grid)
-            model.extend_to(0)
-            self.solves += model.solves
-            rows.append(np.stack([model.bank[j] for j in range(c_grid.size)]))
-        self.bank = np.stack(rows)  # (n_tau, n_c, n_active)
-
-    def grid_kl(self, observed: np.ndarray) -> np.ndarray:
-        return kl(observed, self.bank)
-
-    def at(self, c: float, tau: float) -> np.ndarray:
-        key = (float(c), float(tau))
-        if key not in self.cache:
-            model = FieldModel(self.field, self.ratio, float(tau), "higher", self.c_grid)
-            self.cache[key] = model.probabilities(c)
-            self.solves += 1
-        return self.cache[key]
+def l1(p: np.ndarray, q: np.ndarray) -> float:
+    """Σ |p − q| of two cell probabilities."""
+    return float(probability_distance(p, q, "l1"))
 
 
-def fit2d(joints: list[Joint], observed: list[np.ndarray]) -> dict[str, Any]:
-    """(c, τ) minimising the summed KL: best grid point, then Nelder–Mead in (log c, log τ) within the grid's bounds."""
-    grid = sum(j.grid_kl(o) for j, o in zip(joints, observed))
-    it, ic = np.unravel_index(int(np.argmin(grid)), grid.shape)
-    c_grid, tau_grid = joints[0].c_grid, joints[0].tau_grid
-    on_bound = bool(it in (0, tau_grid.size - 1) or ic in (0, c_grid.size - 1))
-    log_c, log_tau = np.log(c_grid), np.log(tau_grid)
-    step = (log_c[1] - log_c[0], log_tau[1] - log_tau[0])
-    start = np.array([log_c[ic], log_tau[it]])
-
-    def misfit(theta: np.ndarray) -> float:
-        c, tau = math.exp(theta[0]), math.exp(theta[1])
-        return float(sum(kl(o, j.at(c, tau)) for j, o in zip(joints, observed)))
-
-    simplex = np.array([start, start + [step[0], 0.0], start + [0.0, step[1]]])
-    found = minimize(
-        misfit,
-        start,
-        method="Nelder-Mead",
-        bounds=[(log_c[0], log_c[-1]), (log_tau[0], log_tau[-1])],
-        options={"initial_simplex": simplex, "xatol": XATOL, "fatol": FATOL, "maxfev": 200},
-    )
-    best = found.x if found.fun <= grid[it, ic] else start
-    return {
-        "c": float(math.exp(best[0])),
-        "tau": float(math.exp(best[1])),
-        "misfit": float(min(found.fun, grid[it, ic])),
-        "grid_c": float(c_grid[ic]),
-        "grid_tau": float(tau_grid[it]),
-        "grid_misfit": float(grid[it, ic]),
-        "on_bound": on_bound,
-        "grid_failed": int(np.sum(~np.isfinite(grid))),
-        "evaluations": int(found.nfev),
-        "tau_profile": [float(v) for v in np.min(grid, axis=1)],
-        "c_at_tau_profile": [float(c_grid[k]) for k in np.argmin(grid, axis=1)],
-    }
+def fit2d(joints: list[JointScan], observed: list[np.ndarray], *, profile: bool = True) -> dict[str, Any]:
+    """(c, τ) minimising the summed KL (:func:`popbal.fitting.descending_scan.fit_c_tau`), as a record."""
+    return fit_c_tau(joints, observed, xatol=XATOL, fatol=FATOL, maxfev=MAXFEV).to_dict(profile=profile)
 
 
 class CheckTimeout(Exception):
@@ -190,21 +128,21 @@ def _alarm(signum: int, frame: Any) -> None:
     raise CheckTimeout
 
 
-def auto_probabilities(field: Any, ratio: float, c: float, tau: float) -> tuple[np.ndarray, bool, float]:
+def auto_probabilities(field: KinematicField, ratio: float, c: float, tau: float) -> tuple[np.ndarray, bool, float]:
     """The converged density's probabilities (gt2_c_two_ways.py's solve), whether it fell back to the field grid, and its time.
 
     Raises CheckTimeout after CHECK_SECONDS (checked between the solver's Python steps).
     """
     start = time.perf_counter()
-    model = Model(field, ratio, tau, "higher", np.array([c]))
+    densities = converged_probabilities(field, ratio, tau, "higher")
     previous = signal.signal(signal.SIGALRM, _alarm)
     signal.alarm(CHECK_SECONDS)
     try:
-        p = model.probabilities(c)
+        p = densities(c)
     finally:
         signal.alarm(0)
         signal.signal(signal.SIGALRM, previous)
-    return p, bool(model.field_grid_solves), time.perf_counter() - start
+    return p, bool(densities.fallback_solves), time.perf_counter() - start
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -220,10 +158,13 @@ def main(argv: list[str] | None = None) -> None:
     field_names = stored(GT2_FIELD)
     if direct["field_runs"] != list(field_names) or two_ways["field_runs"] != list(field_names):
         raise ValueError("the JSON records used another field; run gt2_segregation.py and gt2_c_two_ways.py")
-    field, report, uniform, x, z, top = fit_field(field_names)
+    field_runs = [load_run(RUNS / f"{name}.npz") for name in field_names]
+    field, report = dem_field(merged_run(field_runs))
+    cells = active_cells(field, report, float(field_runs[0].provenance["cell"]["diameter"]), SURFACE_GRAINS)
+    uniform = cells.uniform
     grid = field.grid
-    c_grid = np.geomspace(*C_BOUNDS, round(PER_DECADE * math.log10(C_BOUNDS[1] / C_BOUNDS[0])) + 1)
-    tau_grid = np.geomspace(*TAU_BOUNDS, round(PER_DECADE * math.log10(TAU_BOUNDS[1] / TAU_BOUNDS[0])) + 1)
+    c_grid = geometric_grid(PER_DECADE, C_BOUNDS)
+    tau_grid = geometric_grid(PER_DECADE, TAU_BOUNDS)
     previous = {f"{row['size_ratio']:g}": row for row in two_ways["sizes"]}
 
     sizes, joints, totals, run_sets = [], [], [], []
@@ -233,40 +174,38 @@ def main(argv: list[str] | None = None) -> None:
         if not runs:
             continue
         tau_measured = float(direct["sizes"][label]["tau"])
-        tracks, _, interval = size_tracks(runs, ratio)
-        counts, group = unit_histograms(grid, list(zip(runs, tracks)), ratio, interval)
-        total = probabilities(counts.sum(axis=0))
-        per_run_observed = [probabilities(counts[group == g].sum(axis=0)) for g in range(len(runs))]
-        joint = Joint(field, ratio, c_grid, tau_grid)
+        loaded = [load_run(RUNS / f"{name}.npz") for name in runs]
+        histograms = unit_histograms(grid, size_tracks(loaded, ratio), ratio, sample_interval(loaded), UNIT)
+        total = histograms.probabilities()
+        per_run_observed = [histograms.run_probabilities(g) for g in range(len(runs))]
+        joint = JointScan(field_probabilities(field, ratio, tau_measured), c_grid, tau_grid)
         best = fit2d([joint], [total])
-        per_run = [{"run": name, **fit2d([joint], [obs])} for name, obs in zip(runs, per_run_observed)]
-        for item in per_run:
-            del item["tau_profile"], item["c_at_tau_profile"]
-        model = FieldModel(field, ratio, tau_measured, "higher", np.geomspace(0.3, 3000.0, 81))
+        per_run = [{"run": name, **fit2d([joint], [obs], profile=False)} for name, obs in zip(runs, per_run_observed)]
+        model = DescendingScan(field_probabilities(field, ratio, tau_measured), np.geomspace(0.3, 3000.0, 81))
         model.explore(total)
-        at_measured = refine([model], [total])
+        at_measured = refine_c([model], [total]).to_dict()
         p_best = joint.at(best["c"], best["tau"])
         p_measured = model.probabilities(at_measured["c"])
         sizes.append(
             {
                 "size_ratio": ratio,
                 "runs": list(runs),
-                "samples": int(counts.sum()),
+                "samples": int(histograms.counts.sum()),
                 "tau_measured": tau_measured,
                 "c_direct": previous[label]["direct"]["c"],
                 "joint": {**best, "per_run": per_run},
                 "at_measured_tau": {"c": at_measured["c"], "on_bound": at_measured["on_bound"], "misfit": at_measured["misfit"]},
                 "at_measured_tau_converged": {"c": previous[label]["histogram"]["c"], "misfit": previous[label]["distances"]["kl_best_c"]},
-                "kl_uniform": float(kl(total, uniform)),
+                "kl_uniform": float(kl_misfit(total, uniform)),
                 "l1_best": l1(total, p_best),
                 "l1_measured_tau": l1(total, p_measured),
                 "l1_uniform": l1(total, uniform),
                 "where": {
-                    "dem": where_mass(total, x, z, top),
-                    "best": where_mass(p_best, x, z, top),
-                    "measured_tau": where_mass(p_measured, x, z, top),
+                    "dem": cells.where(total),
+                    "best": cells.where(p_best),
+                    "measured_tau": cells.where(p_measured),
                 },
-                "solves_measured_tau": model.solves,
+                "solves_measured_tau": model.probabilities.solves,
             }
         )
         joints.append(joint)
@@ -274,7 +213,7 @@ def main(argv: list[str] | None = None) -> None:
         run_sets.append(per_run_observed)
         print(
             f"s/s̄ = {label}: joint c = {best['c']:.3g} 1/s, τ = {best['tau']:.3g} s (measured {tau_measured:.3f}), KL {best['misfit']:.3f} "
-            f"(at measured τ: c = {at_measured['c']:.3g}, KL {at_measured['misfit']:.3f}; uniform {kl(total, uniform):.3f}); "
+            f"(at measured τ: c = {at_measured['c']:.3g}, KL {at_measured['misfit']:.3f}; uniform {kl_misfit(total, uniform):.3f}); "
             "runs " + ", ".join(f"({r['c']:.3g}, {r['tau']:.3g})" for r in per_run) + f"; {time.perf_counter() - start:.0f} s",
             flush=True,
         )
@@ -284,18 +223,14 @@ def main(argv: list[str] | None = None) -> None:
     pooled["per_run"] = [
         {
             "runs": [size["runs"][g] for size in sizes if g < len(size["runs"])],
-            **{
-                k: v
-                for k, v in fit2d([j for j, s in zip(joints, run_sets) if g < len(s)], [s[g] for s in run_sets if g < len(s)]).items()
-                if "profile" not in k
-            },
+            **fit2d([j for j, s in zip(joints, run_sets) if g < len(s)], [s[g] for s in run_sets if g < len(s)], profile=False),
         }
         for g in range(n_sets)
     ]
     pooled_where = []
     for size, joint, total in zip(sizes, joints, totals):
         p = joint.at(pooled["c"], pooled["tau"])
-        size["pooled_pair"] = {"kl": float(kl(total, p)), "l1": l1(total, p), "where": where_mass(p, x, z, top)}
+        size["pooled_pair"] = {"kl": float(kl_misfit(total, p)), "l1": l1(total, p), "where": cells.where(p)}
         pooled_where.append(size["pooled_pair"])
     print(
         f"pooled: c = {pooled['c']:.3g} 1/s, τ = {pooled['tau']:.3g} s, KL {pooled['misfit']:.3f}; {time.perf_counter() - start:.0f} s",
@@ -306,7 +241,7 @@ def main(argv: list[str] | None = None) -> None:
     record = {
         "command": "python validation/dem/gt2_joint_fit.py",
         "field_runs": list(field_names),
-        "solves": {"scan": "resolution='field', scheme='corrected'", "check": "resolution='auto' (c_two_ways.Model)"},
+        "solves": {"scan": "resolution='field', scheme='corrected'", "check": "resolution='auto' (c_fits.converged_probabilities)"},
         "c_bounds": list(C_BOUNDS),
         "tau_bounds": list(TAU_BOUNDS),
         "c_grid": c_grid.tolist(),
@@ -319,7 +254,7 @@ def main(argv: list[str] | None = None) -> None:
         "check_seconds_limit": CHECK_SECONDS,
         "provenance": provenance(__file__),
     }
-    write_record(args.output, "dem_gt2_joint_fit", record, markdown(record))
+    write_record(args.output, record)
     if not args.no_check:
         points = [(size, size["joint"]["c"], size["joint"]["tau"], "best pair") for size in sizes]
         points += [(size, pooled["c"], pooled["tau"], "pooled pair") for size in sizes]
@@ -342,12 +277,12 @@ def main(argv: list[str] | None = None) -> None:
                     "point": where,
                     "c": c,
                     "tau": tau,
-                    "kl_field": float(kl(total, p_field)),
-                    "kl_converged": float(kl(total, p_auto)),
+                    "kl_field": float(kl_misfit(total, p_field)),
+                    "kl_converged": float(kl_misfit(total, p_auto)),
                     "l1_field": l1(total, p_field),
                     "l1_converged": l1(total, p_auto),
-                    "surface_field": where_mass(p_field, x, z, top)["surface_layer"],
-                    "surface_converged": where_mass(p_auto, x, z, top)["surface_layer"],
+                    "surface_field": cells.where(p_field)["surface_layer"],
+                    "surface_converged": cells.where(p_auto)["surface_layer"],
                     "fell_back_to_field_grid": fell_back,
                     "seconds": seconds,
                 }
@@ -359,7 +294,17 @@ def main(argv: list[str] | None = None) -> None:
 
             record["steady_solves"] += 1
             record["wall_time"] = time.perf_counter() - start
-            write_record(args.output, "dem_gt2_joint_fit", record, markdown(record))
+            write_record(args.output, record)
+
+
+def write_record(output: Path, record: dict[str, Any]) -> None:
+    """Write ``record`` and its Markdown (with the provenance line) to ``output``; print the text and the wall time."""
+    output.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(output / "dem_gt2_joint_fit.json", json.dumps(record, indent=2, default=float) + "\n")
+    text = markdown(record)
+    write_text_atomic(output / "dem_gt2_joint_fit.md", with_provenance_line(text, record["provenance"]))
+    print(text)
+    print(f"wall time {record['wall_time']:.0f} s")
 
 
 def markdown(record: dict[str, Any]) -> str:

@@ -28,8 +28,9 @@ of their own two runs (``gt2``), on the intruder-free 15 s field of
 belt's intruder-free field run (``field``, as in ``segregation.py``) and on
 the field of their own runs.
 
-Method: that of ``validation/dem/segregation.py`` with the functions of
-:mod:`popbal.dem.segregation` — centred differences of the tracks at a lag of
+Method: that of ``validation/dem/segregation.py``, the library's segregation-velocity
+study (:mod:`popbal.dem.velocity_study`, :mod:`popbal.fitting.velocity_fits`) with the
+settings below — centred differences of the tracks at a lag of
 0.1 s (0.02–0.2 s as a check) minus ū at the intruder's cell, block means on
 3 × 3 cells (12 mm), û_obs = w − ū + D∇ln P with D = f τ p_k and τ from the
 velocity autocorrelation, regression through the origin on each form (one
@@ -45,9 +46,7 @@ bootstrap intervals).
 
 from __future__ import annotations
 
-import dataclasses
 import json
-import math
 import shlex
 import sys
 import time
@@ -55,28 +54,23 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from segregation import _plain, block_masks  # the same blocks and JSON conversion as the disk-belt analysis
 
-from popbal.dem import load_run
-from popbal.dem.field import dem_field, merged_ensemble
+from popbal.dem import StoredRun, load_run
 from popbal.dem.intruders import meeting_fraction
-from popbal.dem.segregation import (
-    FORMS,
-    block_sums,
-    cell_values,
-    centred_velocities,
-    closure_fields,
-    coarse_edges,
-    correlation_time,
-    fit_through_origin,
-    green_kubo_diffusivity,
-    log_density_gradient,
-    size_factor,
-    unit_bootstrap,
-    velocity_autocorrelation,
+from popbal.dem.run_tracks import sample_interval, size_tracks
+from popbal.dem.segregation import FORMS
+from popbal.dem.velocity_study import (
+    SizePart,
+    VelocitySetup,
+    gradient_sign_masks,
+    lag_samples,
+    observe_blocks,
+    run_setup,
+    size_part,
+    track_diffusivity,
 )
+from popbal.fitting.velocity_fits import FitsWithIntervals, fit_blocks, fits_with_intervals, pair_name
 from popbal.io.atomic import write_text_atomic
-from popbal.piv.reduction import bin_positions
 from popbal.statistics import middle_profile
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # validation/: the shared provenance record
@@ -124,83 +118,16 @@ VARIANTS = {
 UNITS = {"kinetic_stress": "s", "density_weighted": "s", "shear_gravity": "–", "pressure_gravity": "–"}
 
 
-@dataclasses.dataclass(frozen=True, eq=False)
-class FieldSetup:
-    """A field run (merged), its closures sampled on cells and the blocks of the fits."""
-
-    names: tuple[str, ...]
-    field: Any
-    report: Any
-    diameter: float
-    arrays: np.ndarray
-    x_edges: np.ndarray
-    z_edges: np.ndarray
-    masks: dict[str, np.ndarray]
+def load_runs(names: tuple[str, ...]) -> list[StoredRun]:
+    """The stored runs ``names``."""
+    return [load_run(RUNS / f"{name}.npz") for name in names]
 
 
-@dataclasses.dataclass(frozen=True, eq=False)
-class Part:
-    """One size's block sums at one lag, with what û_obs needs (f, τ) and each unit's track."""
-
-    sums: Any
-    ratio: float
-    tau: float
-    track_of_unit: np.ndarray
-    #: Block sums whose counts give ∇ln P, when not those of ``sums`` (a selection of the samples: P stays the intruders' density).
-    density: Any = None
-
-    @property
-    def f(self) -> float:
-        return 1.0 / self.ratio
-
-
-def merged_run(names: tuple[str, ...]) -> Any:
-    """The stored run of ``names[0]`` with the ensembles of all the runs merged (first halves together, second halves together)."""
-    runs = [load_run(RUNS / f"{name}.npz") for name in names]
-    if len(runs) == 1:
-        return runs[0]
-    halves = tuple(merged_ensemble(tuple(run.halves[k] for run in runs)) for k in range(2))
-    return dataclasses.replace(runs[0], halves=halves, times=np.concatenate([run.times for run in runs]))
-
-
-def field_setup(names: tuple[str, ...]) -> FieldSetup:
-    """The field of the merged runs ``names``, its closure drivers on cells, and the block masks."""
-    field_run = merged_run(names)
-    field, report = dem_field(field_run)
-    cell = field_run.provenance["cell"]
-    diameter = float(cell["diameter"])
-    tilt = math.radians(cell["tilt"])
-    gravity = (math.sin(tilt), -math.cos(tilt))
-    grid = field.grid
-    closures = closure_fields(field, report.packing_fraction, gravity, diameter)
-    ux, uz = field.cell_velocity
-    arrays = np.concatenate([np.stack([ux, uz, field.kinetic_pressure])] + [closures[name] for name in FORMS])
-    x_edges, z_edges = coarse_edges(grid.x_edges, BLOCK), coarse_edges(grid.z_edges, BLOCK)
-    masks = block_masks(field, report, x_edges, z_edges, diameter)
-    # where (∇·K)_z, averaged over the block's bed cells, points down (K falls upward) or up
-    nbx, nbz = x_edges.size - 1, z_edges.size - 1
-    driver = np.where(grid.mask, closures["kinetic_stress"][1], 0.0)[: nbx * BLOCK, : nbz * BLOCK]
-    cells = grid.mask[: nbx * BLOCK, : nbz * BLOCK].reshape(nbx, BLOCK, nbz, BLOCK).sum(axis=(1, 3))
-    block_z = driver.reshape(nbx, BLOCK, nbz, BLOCK).sum(axis=(1, 3)) / np.maximum(cells, 1)
-    masks["k_falls_upward"] = masks["interior"] & (block_z < 0)
-    masks["k_rises_upward"] = masks["interior"] & (block_z > 0)
-    return FieldSetup(names, field, report, diameter, arrays, x_edges, z_edges, masks)
-
-
-def size_tracks(run_names: tuple[str, ...], ratio: float) -> tuple[list[np.ndarray], list[np.ndarray], float]:
-    """The tracks of the intruders of size ``ratio`` in each run (selected by their own size ratio), every intruder's tracks, the interval."""
-    tracks, everyone, intervals = [], [], set()
-    for name in run_names:
-        run = load_run(RUNS / f"{name}.npz")
-        chosen = np.isclose(run.intruder_ratios, ratio)
-        if not chosen.any():
-            raise ValueError(f"{name} has no intruders of s/s̄ = {ratio:g} (its sizes: {sorted(set(run.intruder_ratios.tolist()))})")
-        tracks.append(run.intruder_positions[:, chosen])
-        everyone.append((run.intruder_positions, run.intruder_ratios))
-        intervals.add(round(float(run.provenance["sample_interval"]), 12))
-    if len(intervals) != 1:
-        raise ValueError(f"the runs {run_names} have different sample intervals: {sorted(intervals)}")
-    return tracks, everyone, intervals.pop()
+def field_setup(names: tuple[str, ...]) -> VelocitySetup:
+    """The field of the merged runs ``names``, its closure drivers on cells, and the block masks of VARIANTS."""
+    setup = run_setup(load_runs(names), block=BLOCK, surface_grains=SURFACE_GRAINS)
+    setup.masks.update(gradient_sign_masks(setup))
+    return setup
 
 
 def near_contact_fraction(runs: list[tuple[np.ndarray, np.ndarray]], diameter: float) -> float | None:
@@ -210,122 +137,81 @@ def near_contact_fraction(runs: list[tuple[np.ndarray, np.ndarray]], diameter: f
     return sum(n * share for n, share in frames) / total if total else None
 
 
-def observed(parts: list[Part], weights: list[np.ndarray | None], setup: FieldSetup) -> dict[str, np.ndarray]:
-    """Block count, w − ū, ∇ln P, û_obs = w − ū + f τ p_k ∇ln P and the forms (times their size factor), stacked over the parts."""
-    out: dict[str, list[np.ndarray]] = {key: [] for key in ("count", "plain", "gradient", "target", "features")}
-    for part, w in zip(parts, weights):
-        count, mean = part.sums.means(w)
-        density = count if part.density is None else part.density.means(w)[0]
-        grad = log_density_gradient(density.reshape(part.sums.shape), setup.x_edges, setup.z_edges).reshape(-1, 2)
-        out["count"].append(count)
-        out["plain"].append(mean[:, 0:2])
-        out["gradient"].append(grad)
-        out["target"].append(mean[:, 0:2] + (part.f * part.tau * mean[:, 2])[:, None] * grad)
-        out["features"].append(mean[:, 3:])
-    return {key: np.concatenate(value) for key, value in out.items()}
-
-
-def bootstrap_statistic(fits: dict[str, Any]) -> list[float]:
-    """What the bootstrap resamples: each form's β, the pairs' two β, the mean û_obs."""
-    return (
-        [fits[name]["coefficient"] for name in FORMS]
-        + [b for pair in COMBINED for b in fits[" + ".join(pair)]["coefficients"]]
-        + list(fits["mean_observed"])
-    )
-
-
-def fit_forms(parts: list[Part], weights: list[np.ndarray | None], mask: np.ndarray, setup: FieldSetup) -> dict[str, Any]:
-    """Each form alone on û_obs, the pairs of COMBINED, and each form jointly with ∇ln P on w − ū (D free)."""
-    blocks = observed(parts, weights, setup)
-    w = np.where(np.tile(mask.ravel(), len(parts)), blocks["count"], 0.0)
-    good = (w > 0) & np.all(np.isfinite(blocks["target"]), axis=1)
-    out: dict[str, Any] = {
-        "mean_observed": np.average(blocks["target"][good], axis=0, weights=w[good]).tolist(),
-        "samples": float(w[good].sum()),
-    }
-    for pair in COMBINED:
-        both = fit_through_origin(blocks["target"], [blocks["features"][:, 2 * FORMS.index(n) : 2 * FORMS.index(n) + 2] for n in pair], w)
-        out[" + ".join(pair)] = {"coefficients": both.coefficients.tolist(), "r2": both.r2, "r2_uncentred": both.r2_uncentred}
-    for k, name in enumerate(FORMS):
-        feature = blocks["features"][:, 2 * k : 2 * k + 2]
-        fit = fit_through_origin(blocks["target"], [feature], w)
-        joint = fit_through_origin(blocks["plain"], [feature, blocks["gradient"]], w)
-        out[name] = {
-            "coefficient": float(fit.coefficients[0]),
-            "r2": fit.r2,
-            "r2_uncentred": fit.r2_uncentred,
-            "n_blocks": fit.n_blocks,
-            "mean_feature": np.average(feature[good], axis=0, weights=w[good]).tolist(),
-            "joint_coefficient": float(joint.coefficients[0]),
-            "joint_minus_D": float(joint.coefficients[1]),
-        }
-    return out
-
-
-def interval_fits(parts: list[Part], setup: FieldSetup, rng: np.random.Generator, *, intervals: bool) -> dict[str, Any]:
-    """The fits on every block mask; with ``intervals`` the block bootstrap, the fit of each run (the g-th of every part) and of each intruder (one part)."""
+def fits_record(parts: list[SizePart], setup: VelocitySetup, rng: np.random.Generator, *, intervals: bool) -> dict[str, Any]:
+    """The fits on every block mask (each form alone, the pairs of COMBINED, each form beside ∇ln P); with ``intervals``
+    the block bootstrap, the fit of each run (the g-th of every part) and of each intruder (one part)."""
     result = {}
-    everything: list[np.ndarray | None] = [None] * len(parts)
     for variant, mask in setup.masks.items():
-        fits = fit_forms(parts, everything, mask, setup)
         if intervals:
-            draws = unit_bootstrap(
-                [part.sums.counts.shape[0] for part in parts],
-                lambda weights: bootstrap_statistic(fit_forms(parts, weights, mask, setup)),
-                N_BOOT,
+            found = fits_with_intervals(
+                lambda weights: observe_blocks(parts, weights, setup),
+                [part.sums.unit_group for part in parts],
+                mask,
                 rng,
+                N_BOOT,
+                pairs=COMBINED,
+                track_of_unit=parts[0].track_of_unit if len(parts) == 1 else None,
             )
-            for k, pair in enumerate(COMBINED):
-                columns = draws[:, len(FORMS) + 2 * k : len(FORMS) + 2 * k + 2]
-                fits[" + ".join(pair)]["intervals"] = np.percentile(columns, [2.5, 97.5], axis=0).T.tolist()
-            fits["mean_observed_interval"] = np.percentile(draws[:, len(FORMS) + 2 * len(COMBINED) :], [2.5, 97.5], axis=0).T.tolist()
-            groups = [part.sums.unit_group for part in parts]
-
-            def alone(select: list[np.ndarray]) -> dict[str, Any]:
-                return fit_forms(parts, [s.astype(float) for s in select], mask, setup)
-
-            per_run = [alone([group == g for group in groups]) for g in np.unique(np.concatenate(groups))]
-            per_track = [alone([parts[0].track_of_unit == t]) for t in np.unique(parts[0].track_of_unit)] if len(parts) == 1 else []
-            for k, name in enumerate(FORMS):
-                fits[name]["interval"] = np.percentile(draws[:, k], [2.5, 97.5]).tolist()
-                fits[name]["bootstrap_positive"] = float(np.mean(draws[:, k] > 0))
-                fits[name]["per_run"] = [item[name]["coefficient"] for item in per_run]
-                fits[name]["per_track"] = [item[name]["coefficient"] for item in per_track]
-            for pair in COMBINED:
-                fits[" + ".join(pair)]["per_run"] = [item[" + ".join(pair)]["coefficients"] for item in per_run]
-        result[variant] = fits
+            result[variant] = _record(found.fits, found)
+        else:
+            result[variant] = _record(fit_blocks(observe_blocks(parts, [None] * len(parts), setup), mask, COMBINED), None)
     return result
 
 
+def _record(fits: Any, found: FitsWithIntervals | None) -> dict[str, Any]:
+    """The JSON record of one block selection's fits (and intervals)."""
+    out: dict[str, Any] = {"mean_observed": fits.mean_observed.tolist(), "samples": fits.samples}
+    for pair in COMBINED:
+        both = fits.pairs[pair_name(pair)]
+        out[pair_name(pair)] = {"coefficients": both.coefficients.tolist(), "r2": both.r2, "r2_uncentred": both.r2_uncentred}
+    for name, fit in fits.forms.items():
+        out[name] = {
+            "coefficient": fit.coefficient,
+            "r2": fit.r2,
+            "r2_uncentred": fit.r2_uncentred,
+            "n_blocks": fit.n_blocks,
+            "mean_feature": fit.mean_feature.tolist(),
+            "joint_coefficient": fit.joint_coefficient,
+            "joint_minus_D": fit.joint_minus_D,
+        }
+    if found is None:
+        return out
+    for pair in COMBINED:
+        out[pair_name(pair)]["intervals"] = found.pair_intervals(pair)
+    out["mean_observed_interval"] = found.mean_observed_interval()
+    for name in FORMS:
+        out[name]["interval"] = found.interval(name)
+        out[name]["bootstrap_positive"] = found.bootstrap_positive(name)
+        out[name]["per_run"] = [item.forms[name].coefficient for item in found.per_run]
+        out[name]["per_track"] = [item.forms[name].coefficient for item in found.per_track]
+    for pair in COMBINED:
+        out[pair_name(pair)]["per_run"] = [item.pairs[pair_name(pair)].coefficients.tolist() for item in found.per_run]
+    return out
+
+
 def analyse(
-    setup: FieldSetup, run_names: tuple[str, ...], ratio: float, rng: np.random.Generator
-) -> tuple[dict[str, Any], dict[int, Part]]:
-    """The regression of the intruders of size ``ratio`` in the runs ``run_names`` on the field ``setup``, and its parts per lag (for pooling)."""
-    grid = setup.field.grid
-    tracks, everyone, interval = size_tracks(run_names, ratio)
-    f = 1.0 / ratio
+    setup: VelocitySetup, field_names: tuple[str, ...], run_names: tuple[str, ...], ratio: float, rng: np.random.Generator
+) -> tuple[dict[str, Any], dict[int, SizePart]]:
+    """The regression of the intruders of size ``ratio`` in the runs ``run_names`` on the field ``setup`` (of the runs
+    ``field_names``), and its parts per lag (for pooling)."""
+    runs = load_runs(run_names)
+    tracks, interval = size_tracks(runs, ratio), sample_interval(runs)
+    everyone = [(run.intruder_positions, run.intruder_ratios) for run in runs]
     # τ from the velocity autocorrelation of the lag-1 velocities minus their block mean
-    samples1 = centred_velocities(tracks, interval, 1, UNIT)
-    values1 = cell_values(grid, setup.arrays, samples1.position)
-    _, w1 = block_sums(samples1, samples1.velocity, setup.x_edges, setup.z_edges).means()
-    block = bin_positions(samples1.position[:, 0], samples1.position[:, 1], setup.x_edges, setup.z_edges)
-    fluct = samples1.velocity - np.where(block[:, None] >= 0, w1[np.maximum(block, 0)], np.nan)
-    vacf = velocity_autocorrelation(samples1.per_track(fluct), VACF_FRAMES)
-    diffusivity = green_kubo_diffusivity(vacf, interval)
-    path_pk = float(np.nanmean(values1[:, 2]))
-    tau = float(diffusivity.mean()) / (f * path_pk)
+    samples1, values1 = lag_samples(setup, tracks, interval, 1, UNIT)
+    diffusion = track_diffusivity(setup, samples1, values1, ratio, interval, VACF_FRAMES)
     sizes_in_runs = sorted({float(r) for _, ratios in everyone for r in ratios})
     entry: dict[str, Any] = {
         "size_ratio": ratio,
-        "field_run": " + ".join(setup.names),
+        "field_run": " + ".join(field_names),
         "runs": list(run_names),
         "intruders_per_run": [int(t.shape[1]) for t in tracks],
         "sizes_in_runs": sizes_in_runs,
         "intruder_seconds": float(sum(t.shape[0] * t.shape[1] for t in tracks) * interval),
-        "velocity_correlation_time": correlation_time(vacf, interval).tolist(),
-        "diffusivity": diffusivity.tolist(),
-        "path_mean_kinetic_pressure": path_pk,
-        "tau": tau,
+        "velocity_correlation_time": diffusion.correlation_time.tolist(),
+        "diffusivity": diffusion.diffusivity.tolist(),
+        "path_mean_kinetic_pressure": diffusion.path_mean_kinetic_pressure,
+        "tau": diffusion.tau,
         "centroid": np.nanmean(np.concatenate([t.reshape(-1, 2) for t in tracks]), axis=0).tolist(),
         "near_contact_fraction": near_contact_fraction([(t, np.full(t.shape[1], ratio)) for t in tracks], setup.diameter),
         "near_contact_fraction_any_size": near_contact_fraction(everyone, setup.diameter) if len(sizes_in_runs) > 1 else None,
@@ -333,33 +219,14 @@ def analyse(
     }
     parts = {}
     for lag in LAGS:
-        samples = samples1 if lag == 1 else centred_velocities(tracks, interval, lag, UNIT)
-        values = values1 if lag == 1 else cell_values(grid, setup.arrays, samples.position)
-        parts[lag] = sample_part(setup, samples, values, ratio, tau)
-        entry["lags"][lag] = interval_fits([parts[lag]], setup, rng, intervals=lag == MAIN_LAG)
+        samples, values = (samples1, values1) if lag == 1 else lag_samples(setup, tracks, interval, lag, UNIT)
+        parts[lag] = size_part(setup, samples, values, ratio, diffusion.tau)
+        entry["lags"][lag] = fits_record([parts[lag]], setup, rng, intervals=lag == MAIN_LAG)
     entry.update(field_summary(setup))
     return entry, parts
 
 
-def sample_part(setup: FieldSetup, samples: Any, values: np.ndarray, ratio: float, tau: float, keep: np.ndarray | None = None) -> Part:
-    """The block sums of one size's samples (w − ū, p_k and the forms times their size factor) at the cell ``values``.
-
-    With ``keep`` (one flag per sample) only the kept samples enter the means and the
-    block weights; ∇ln P is still that of all the samples (the intruders' density).
-    """
-    columns = [samples.velocity - values[:, 0:2], values[:, 2:3]]
-    columns += [size_factor(name, ratio) * values[:, 3 + 2 * k : 5 + 2 * k] for k, name in enumerate(FORMS)]
-    table = np.hstack(columns)
-    track_of_unit = np.zeros(samples.n_units, int)
-    track_of_unit[samples.unit] = samples.track
-    sums = block_sums(samples, table, setup.x_edges, setup.z_edges)
-    if keep is None:
-        return Part(sums, ratio, tau, track_of_unit)
-    kept = block_sums(samples, np.where(np.asarray(keep, bool)[:, None], table, np.nan), setup.x_edges, setup.z_edges)
-    return Part(kept, ratio, tau, track_of_unit, density=sums)
-
-
-def field_summary(setup: FieldSetup) -> dict[str, Any]:
+def field_summary(setup: VelocitySetup) -> dict[str, Any]:
     """Where K falls upward (block centres) and the field's checks and p_k profile."""
     x_edges, z_edges = setup.x_edges, setup.z_edges
     xc, zc = 0.5 * (x_edges[1:] + x_edges[:-1]), 0.5 * (z_edges[1:] + z_edges[:-1])
@@ -395,22 +262,22 @@ def analyse_sizes() -> dict[str, Any]:
         return {}
     setup = field_setup(field_names)
     out: dict[str, Any] = {"field_runs": list(field_names), "sizes": {}, "own_field": {}}
-    pooled_parts: dict[int, list[Part]] = {lag: [] for lag in LAGS}
-    own_setups: dict[tuple[str, ...], FieldSetup] = {}
+    pooled_parts: dict[int, list[SizePart]] = {lag: [] for lag in LAGS}
+    own_setups: dict[tuple[str, ...], VelocitySetup] = {}
     for ratio, runs in sizes.items():
-        entry, parts = analyse(setup, runs, ratio, np.random.default_rng([BOOTSTRAP_SEED, 100, round(100 * ratio)]))
+        entry, parts = analyse(setup, field_names, runs, ratio, np.random.default_rng([BOOTSTRAP_SEED, 100, round(100 * ratio)]))
         out["sizes"][f"{ratio:g}"] = entry
         for lag, part in parts.items():
             pooled_parts[lag].append(part)
         if runs != field_names:
             if runs not in own_setups:
                 own_setups[runs] = field_setup(runs)
-            check, _ = analyse(own_setups[runs], runs, ratio, np.random.default_rng([BOOTSTRAP_SEED, 200, round(100 * ratio)]))
+            check, _ = analyse(own_setups[runs], runs, runs, ratio, np.random.default_rng([BOOTSTRAP_SEED, 200, round(100 * ratio)]))
             out["own_field"][f"{ratio:g}"] = check
     rng = np.random.default_rng([BOOTSTRAP_SEED, 100])
     out["pooled"] = {
         "runs_per_set": [[runs[g] for runs in sizes.values() if g < len(runs)] for g in range(max(len(r) for r in sizes.values()))],
-        "lags": {lag: interval_fits(parts, setup, rng, intervals=lag == MAIN_LAG) for lag, parts in pooled_parts.items()},
+        "lags": {lag: fits_record(parts, setup, rng, intervals=lag == MAIN_LAG) for lag, parts in pooled_parts.items()},
     }
     out.update(field_summary(setup))
     return out
@@ -815,7 +682,8 @@ def main() -> None:
         if not field_names or not run_names:
             print(f"skipping {case}: its run files are missing")
             continue
-        cases[case], _ = analyse(field_setup(field_names), run_names, ratio, np.random.default_rng([BOOTSTRAP_SEED, number]))
+        rng = np.random.default_rng([BOOTSTRAP_SEED, number])
+        cases[case], _ = analyse(field_setup(field_names), field_names, run_names, ratio, rng)
     gt2 = analyse_sizes()
     if not cases and not gt2:
         raise FileNotFoundError("no runs to analyse in validation/dem/runs/")
@@ -830,7 +698,7 @@ def main() -> None:
     }
     record["wall_time"] = time.perf_counter() - start
     record["provenance"] = provenance(__file__)
-    write_text_atomic(RESULTS / "dem_gt2_segregation.json", json.dumps(_plain(record), indent=2) + "\n")
+    write_text_atomic(RESULTS / "dem_gt2_segregation.json", json.dumps(record, indent=2) + "\n")
     text = markdown(record)
     write_text_atomic(RESULTS / "dem_gt2_segregation.md", with_provenance_line(text, record["provenance"]))
     print(text)

@@ -76,9 +76,8 @@ from scipy.optimize import lsq_linear
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
-import c_two_ways as ctw  # noqa: E402
 import chute_analysis as cha  # noqa: E402
-import gt2_segregation as g2s  # noqa: E402
+import gt2_segregation as g2s  # noqa: E402  (the GT2 study's runs)
 
 import popbal  # noqa: E402
 from popbal import load_field, steady_intruder  # noqa: E402
@@ -91,8 +90,12 @@ from popbal.closures import (  # noqa: E402
 )
 from popbal.dem import load_run  # noqa: E402
 from popbal.dem.chute import ChuteProfiles, rise_velocity  # noqa: E402
+from popbal.dem.run_tracks import sample_interval, size_tracks, tracks_by_size  # noqa: E402
 from popbal.dem.segregation import block_sums, cell_values, centred_velocities, unit_bootstrap  # noqa: E402
+from popbal.dem.unit_histograms import unit_histograms  # noqa: E402
+from popbal.dem.velocity_study import SizePart, observe_blocks, run_setup  # noqa: E402
 from popbal.fields.grid import RectilinearGrid  # noqa: E402
+from popbal.fitting.descending_scan import kl_misfit, parabola_minimum  # noqa: E402
 from popbal.fitting.distances import density_probabilities  # noqa: E402
 from popbal.fitting.velocity_regression import collinearity, regress_velocities  # noqa: E402
 from popbal.io.atomic import write_text_atomic  # noqa: E402
@@ -235,10 +238,10 @@ class Cell:
         surface = np.asarray(self.setup.report.free_surface)[:, None] - g2s.SURFACE_GRAINS * self.diameter
         self.top = np.broadcast_to(grid.z[None, :] > surface, grid.shape)[grid.mask]
         self._observed: dict[tuple[float, int | None], Any] = {}
-        ctw.UNIT = UNIT  # c_two_ways.unit_histograms cuts the tracks into units of its module's UNIT
         for ratio in self.ratios:
-            counts, group = ctw.unit_histograms(grid, self.tracks[ratio], ratio, self.interval)
-            self.units[ratio], self.groups[ratio] = counts, group
+            histograms = unit_histograms(grid, [positions for _, positions in self.tracks[ratio]], ratio, self.interval, UNIT)
+            counts = histograms.counts
+            self.units[ratio], self.groups[ratio] = counts, histograms.group
             n = counts.shape[0]
             self.weights[ratio] = np.stack([np.bincount(rng.integers(0, n, n), minlength=n) for _ in range(N_BOOT)]).astype(float)
 
@@ -246,7 +249,7 @@ class Cell:
         key = (ratio, b)
         if key not in self._observed:
             counts = self.units[ratio].sum(axis=0) if b is None else self.weights[ratio][b] @ self.units[ratio]
-            h = ctw.probabilities(counts)
+            h = counts / counts.sum()
             self._observed[key] = (h, moments(h, self.x, self.z), float(h[self.top].sum()))
         return self._observed[key][0]
 
@@ -279,7 +282,7 @@ class Cell:
 
 
 def kl_rows(observed: np.ndarray, bank: np.ndarray) -> np.ndarray:
-    return ctw.kl(observed, bank)
+    return kl_misfit(observed, bank)
 
 
 def log_interp(bank: np.ndarray, log_grid: np.ndarray, log_theta: float) -> np.ndarray:
@@ -307,7 +310,7 @@ def cell_fit(cell: Cell, law: str, b: int | None) -> tuple[tuple[float, ...], bo
         on_bound = iB in (0, SUM_B.size - 1) or iK in (0, SUM_K.size - 1)
         return (float(SUM_B[iB]), float(SUM_K[iK])), on_bound
     grid = law_grid(law)
-    value, at_end = ctw.parabola_minimum(np.log(grid), misfit)
+    value, at_end = parabola_minimum(np.log(grid), misfit)
     if law.startswith("kinetic_stress") and at_end and np.argmin(misfit) == grid.size - 1:
         return (math.inf,), True  # weakest segregation of the grid is best: no segregation
     if not law.startswith("kinetic_stress") and at_end and np.argmin(misfit) == 0:
@@ -344,7 +347,7 @@ def cell_metrics(cell: Cell, P: dict[float, np.ndarray], b: int | None) -> dict[
         h, p = cell.observed(r, b), P[r]
         if not np.all(np.isfinite(p)):
             return {"kl": math.inf, "centroid": math.inf, "widths": math.inf, "per_size": {}}
-        k = float(ctw.kl(h, p))
+        k = float(kl_misfit(h, p))
         mo, top_dem = cell.observed_summary(r, b)
         mm = moments(p, cell.x, cell.z)
         d = math.hypot(mm[0] - mo[0], mm[1] - mo[1]) * 1e3
@@ -509,20 +512,20 @@ def regression(cell: Cell, rng: np.random.Generator) -> dict[str, Any]:
         sums = block_sums(samples, np.hstack(columns), setup.x_edges, setup.z_edges)
         track_of_unit = np.zeros(samples.n_units, int)
         track_of_unit[samples.unit] = samples.track
-        parts.append(g2s.Part(sums, r, cell.taus[r], track_of_unit))
+        parts.append(SizePart(sums, r, cell.taus[r], track_of_unit))
     mask = setup.masks["interior"]
     kinds = ("ks", "pg", "b", "sg")
 
     def fits(weights: list[np.ndarray | None]) -> dict[str, Any]:
-        blocks = g2s.observed(parts, weights, setup)
-        w = np.where(np.tile(mask.ravel(), len(parts)), blocks["count"], 0.0)
+        blocks = observe_blocks(parts, weights, setup)
+        w = np.where(np.tile(mask.ravel(), len(parts)), blocks.count, 0.0)
         size = np.repeat(np.arange(len(parts)), mask.size)  # intercepts per size and component
-        features = [blocks["features"][:, 2 * j : 2 * j + 2] for j in range(len(kinds))]
+        features = [blocks.features[:, 2 * j : 2 * j + 2] for j in range(len(kinds))]
         out: dict[str, Any] = {}
         for j, k in enumerate(kinds):
-            with_intercept = regress_velocities(blocks["target"], [features[j]], w, groups=size)
-            shared = regress_velocities(blocks["target"], [features[j]], w)
-            origin = regress_velocities(blocks["target"], [features[j]], w, intercept=False)
+            with_intercept = regress_velocities(blocks.target, [features[j]], w, groups=size)
+            shared = regress_velocities(blocks.target, [features[j]], w)
+            origin = regress_velocities(blocks.target, [features[j]], w, intercept=False)
             out[k] = {
                 "slope": float(with_intercept.slopes[0]),
                 "r2_centred": with_intercept.r2,
@@ -532,9 +535,9 @@ def regression(cell: Cell, rng: np.random.Generator) -> dict[str, Any]:
                 "r2_centred_through_origin": origin.r2,
                 "r2_uncentred_through_origin": origin.r2_uncentred,
             }
-        pair = regress_velocities(blocks["target"], [features[2], features[0]], w, groups=size)
+        pair = regress_velocities(blocks.target, [features[2], features[0]], w, groups=size)
         out["b+ks"] = {"slopes": pair.slopes.tolist(), "r2_centred": pair.r2}
-        everything = regress_velocities(blocks["target"], features, w, groups=size)
+        everything = regress_velocities(blocks.target, features, w, groups=size)
         out["all"] = {"slopes": everything.slopes.tolist(), "r2_centred": everything.r2, "n_blocks": everything.n_rows}
         col = collinearity(features, w, groups=size)
         out["collinearity"] = {
@@ -593,7 +596,7 @@ def interval(values: list[float]) -> list[float] | None:
 
 def load_cells() -> tuple[Cell, Cell, dict[str, Any]]:
     checks: dict[str, Any] = {}
-    disk_setup = g2s.field_setup(("field",))
+    disk_setup = run_setup([load_run(RUNS / "field.npz")], block=g2s.BLOCK, surface_grains=g2s.SURFACE_GRAINS)
     vtu = load_field(ROOT / "grids" / "dem_perpetual_avalanche_124x33.vtu")
     checks["disk_field_equals_vtu"] = bool(
         all(
@@ -601,7 +604,9 @@ def load_cells() -> tuple[Cell, Cell, dict[str, Any]]:
             for a in ("Kxx", "Kxz", "Kzz", "ux_face", "uz_face", "solid_fraction")
         )
     )
-    tracks, interval_s = ctw.load_tracks(RUNS)
+    paths = sorted(RUNS.glob("s*.npz"))
+    disk_runs = [load_run(path) for path in paths]
+    tracks, interval_s = tracks_by_size(disk_runs, [path.stem for path in paths]), sample_interval(disk_runs)
     seg = json.loads((RESULTS / "dem_segregation.json").read_text())
     cell = load_run(RUNS / "field.npz").provenance["cell"]
     disk = Cell(
@@ -614,12 +619,13 @@ def load_cells() -> tuple[Cell, Cell, dict[str, Any]]:
         {r: float(seg["sizes"][f"{r:g}"]["tau"]) for r in tracks},
         tracks,
     )
-    gt2_setup = g2s.field_setup(g2s.GT2_FIELD)
+    gt2_setup = run_setup([load_run(RUNS / f"{name}.npz") for name in g2s.GT2_FIELD], block=g2s.BLOCK, surface_grains=g2s.SURFACE_GRAINS)
     gseg = json.loads((RESULTS / "dem_gt2_segregation.json").read_text())["gt2"]["sizes"]
     gcell = load_run(RUNS / f"{g2s.GT2_FIELD[0]}.npz").provenance["cell"]
     gtracks = {}
     for r, names in g2s.GT2_RUNS.items():
-        arrays, _, gi = g2s.size_tracks(names, r)
+        loaded = [load_run(RUNS / f"{name}.npz") for name in names]
+        arrays, gi = size_tracks(loaded, r), sample_interval(loaded)
         gtracks[float(r)] = list(zip(names, arrays))
     gt2 = Cell(
         GT2,

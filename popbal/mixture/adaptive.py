@@ -1,0 +1,254 @@
+"""Steady mixtures on grids designed for them, refined until every class map and the mean-size map are converged.
+
+The mixture counterpart of :mod:`popbal.solvers.adaptive`, from the same grid-design pieces
+(:mod:`popbal.numerics.grid_design`):
+
+1. **Pilot.** The mixture's steady state on the field's own grid locates where the composition varies.
+2. **Design.** Each data column and row is split into sub-cells so that every class map ``φ_k / ∫φ_k`` is
+   resolved as an intruder's density is (:func:`~popbal.numerics.grid_design.design_factors`:
+   ``2 × POINTS_PER_WIDTH`` cells per conditional standard deviation, graded away from it), taking the
+   largest factor over the classes: a class of small inventory counts as much as the bulk, since its map
+   is a result with its own error. Where the harmonic-mean-size map varies fast, its fronts are resolved as
+   well (:func:`~popbal.numerics.grid_design.gradient_factors`). An axis of one data cell is not split (the
+   kinematics hold one value across it). The kinematics are rebuilt on the sub-grid, divergence-free
+   (:func:`popbal.fields.reconstruction.reconstructed_field`).
+3. **Two resolutions.** The designed grid and the grid of every other edge are solved; the finer is the
+   answer and the pair gives each class map's Richardson estimate
+   (:func:`popbal.mixture.accuracy.class_pair_estimates`, order 2 for the corrected scheme) and the
+   mean-size map's (:func:`popbal.mixture.accuracy.size_map_estimate`).
+4. **Refinement.** Until every class's width and centroid errors (relative to its widths) and the map's
+   relative error are at most ``accuracy``, the pair is redesigned from the finer solution, or, when that
+   asks for little more, every cell is split in two.
+
+**Limits.** The budget is a number of cells, not a time: at most :data:`MAX_CLASS_CELLS` cells times classes
+per solve, and what the mixture solve's memory (:func:`popbal.memory.task_memory_estimate`) fits in half the
+available memory. A grid beyond it, or an estimate that stops decreasing, raises
+:class:`~popbal.numerics.grid_design.AccuracyNotReached`, naming the accuracy asked, the one reachable
+within the budget and the memory.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from popbal.checks import require_positive
+from popbal.fields.grid import RectilinearGrid
+from popbal.fields.kinematic import KinematicField, require_field
+from popbal.fields.reconstruction import every_other_edge, reconstructed_field
+from popbal.fields.remap import remap_density
+from popbal.memory import available_memory, task_memory_estimate
+from popbal.mixture.accuracy import SizeMapEstimate, class_density, class_pair_estimates, size_map_estimate
+from popbal.mixture.results import MixtureState
+from popbal.mixture.size_classes import harmonic_mean_size
+from popbal.numerics.accuracy import ErrorEstimate, density_moments
+from popbal.numerics.grid_design import (
+    DESIGN_ERROR,
+    MAX_CELLS,
+    MEMORY_SHARE,
+    POINTS_PER_WIDTH,
+    REDESIGN_GROWTH,
+    STALL_FRACTION,
+    AccuracyNotReached,
+    badness,
+    cell_budget,
+    design_factors,
+    gradient_factors,
+    midpoints_added,
+    refined_edges,
+    require_memory,
+    subdivision_factors,
+    within,
+)
+from popbal.operator.schemes import solution_scheme
+
+#: Most cells times classes of one solve: four intruder budgets (:data:`~popbal.numerics.grid_design.MAX_CELLS`).
+MAX_CLASS_CELLS = 4 * MAX_CELLS
+
+#: Solves the mixture problem (classes, bed fractions, model, scheme) on a given field, without an error estimate.
+FieldSolve = Callable[[KinematicField], MixtureState]
+
+
+def adaptive_steady_mixture(
+    field: KinematicField,
+    solve: FieldSolve,
+    *,
+    accuracy: float = 0.02,
+    max_cells: int | None = None,
+) -> MixtureState:
+    """Steady mixture refined until every class map's and the mean-size map's estimated errors are below ``accuracy``.
+
+    Parameters
+    ----------
+    field : KinematicField
+        The data kinematics.
+    solve : callable
+        ``solve(other_field) -> MixtureState``: the problem solved on another field, without its own
+        estimate, e.g. ``functools.partial(steady_mixture, sizes=classes, model=model, estimate_error=False)``.
+        Its scheme (``info["scheme"]``) sets the Richardson order.
+    accuracy : float
+        Largest accepted estimated relative error of each class map's standard deviations (and of its
+        centroid, relative to its standard deviations) and of the harmonic-mean-size map (relative to the
+        map's variation, :class:`~popbal.mixture.accuracy.SizeMapEstimate`), dimensionless.
+    max_cells : int, optional
+        Most cells of one solve (``MAX_CLASS_CELLS // N`` for N classes; half the available memory bounds it too).
+
+    Returns
+    -------
+    MixtureState
+        The solution on the finer grid of the last pair: ``.field`` is the kinematics on that grid,
+        ``.estimates`` one :class:`~popbal.numerics.accuracy.ErrorEstimate` per class; ``info`` holds
+        ``resolution`` ("auto"), ``data_shape``, ``size_map_estimate`` (a dict), ``levels`` (every solve,
+        pilot first) and the total ``wall_time`` (s).
+
+    Raises
+    ------
+    AccuracyNotReached
+        If the accuracy needs a grid beyond the budget, or the estimate stops decreasing.
+
+    Examples
+    --------
+    >>> import functools, popbal
+    >>> from popbal.mixture import steady_mixture
+    >>> solve = functools.partial(steady_mixture, sizes=[1.0, 2.0], fractions=[0.5, 0.5], tau=0.02, estimate_error=False)
+    >>> state = adaptive_steady_mixture(popbal.perpetual_avalanche((31, 6)), solve)
+    >>> max(e.relative_width for e in state.estimates) <= 0.02 and state.info["size_map_estimate"]["relative"] <= 0.02
+    True
+    """
+    start = time.perf_counter()
+    field = require_field(field)
+    accuracy = require_positive("accuracy", accuracy)
+    pilot = solve(field)
+    n_classes = pilot.phi.shape[-1]
+    order = solution_scheme(pilot.info["scheme"]).order
+    memory = MEMORY_SHARE * available_memory()
+
+    def need(n_cells: int) -> float:
+        return task_memory_estimate((n_cells, 1), "mixture", n_classes=n_classes)
+
+    cap = MAX_CLASS_CELLS // n_classes if max_cells is None else int(max_cells)
+    budget = cell_budget(cap, memory, need)
+    levels = [_level(pilot, "pilot")]
+    x_edges, z_edges = _designed_edges(field.grid, pilot)
+    coarse: MixtureState | None = None
+    history: list[float] = []
+    while True:
+        cells = (x_edges.size - 1) * (z_edges.size - 1)
+        require_memory(cells, need(cells), MEMORY_SHARE * available_memory(), accuracy, f"mixture solve of {n_classes} classes")
+        if cells > budget:
+            reachable = _reachable(history, levels, cells, budget, order)
+            raise _not_reached(accuracy, reachable, f"the next grid has {cells} cells", budget, cap, memory, n_classes)
+        if coarse is None:
+            coarse = solve(reconstructed_field(field, every_other_edge(x_edges), every_other_edge(z_edges)))
+            levels.append(_level(coarse, "coarse"))
+        fine = solve(reconstructed_field(field, x_edges, z_edges))
+        estimates = class_pair_estimates(fine, coarse, order)
+        size_map = size_map_estimate(fine, coarse, order)
+        levels.append(_level(fine, "fine", estimates, size_map))
+        moments = [density_moments(fine.field.grid, class_density(fine, k)) for k in range(n_classes)]
+        if size_map.relative <= accuracy and all(within(e, m, accuracy) for e, m in zip(estimates, moments, strict=True)):
+            return _answer(fine, field, estimates, size_map, levels, time.perf_counter() - start)
+        history.append(max([size_map.relative] + [badness(e, m) for e, m in zip(estimates, moments, strict=True)]))
+        if len(history) > 1 and history[-1] > STALL_FRACTION * history[-2]:
+            estimates_text = ", ".join(f"{b:.2g}" for b in history)
+            why = f"refining stopped reducing the error (estimates {estimates_text} on grids up to {cells} cells)"
+            raise _not_reached(accuracy, min(history), why, budget, cap, memory, n_classes)
+        # redesign from the better solution; if that asks for little more, refine everywhere by 2
+        redesigned = _designed_edges(field.grid, fine)
+        if (redesigned[0].size - 1) * (redesigned[1].size - 1) > REDESIGN_GROWTH * fine.field.grid.mask.size:
+            x_edges, z_edges = redesigned
+            coarse = None
+        else:
+            coarse = fine
+            x_edges, z_edges = (e if e.size == 2 else midpoints_added(e) for e in (x_edges, z_edges))
+
+
+def _designed_edges(grid: RectilinearGrid, state: MixtureState) -> tuple[np.ndarray, np.ndarray]:
+    """Fine edges of the next pair on the data ``grid``, designed from ``state``'s class maps and mean-size map."""
+    source = state.field.grid
+    phi = np.stack(
+        [
+            remap_density(np.where(source.mask, state.phi[..., k], 0.0), source.x_edges, source.z_edges, grid.x_edges, grid.z_edges)
+            for k in range(state.phi.shape[-1])
+        ],
+        axis=-1,
+    )
+    rx, rz = np.ones(grid.shape[0], dtype=int), np.ones(grid.shape[1], dtype=int)
+    for k in range(phi.shape[-1]):
+        density = np.where(grid.mask, phi[..., k], 0.0)
+        fx, fz = design_factors(grid, density / grid.integrate(density), 2.0 * POINTS_PER_WIDTH)
+        rx, rz = np.maximum(rx, fx), np.maximum(rz, fz)
+    size_map = np.full(grid.shape, np.nan)
+    size_map[grid.mask] = harmonic_mean_size(phi[grid.mask], state.sizes)
+    gx, gz = gradient_factors(grid, size_map, 2.0 * POINTS_PER_WIDTH)
+    rx, rz = np.maximum(rx, gx), np.maximum(rz, gz)
+    if source.shape != grid.shape:  # never coarser than the solve it was designed from
+        previous_x, previous_z = subdivision_factors(grid, source)
+        rx, rz = np.maximum(rx, previous_x), np.maximum(rz, previous_z)
+    # an axis of one data cell holds one value of the kinematics across it: nothing to resolve along it
+    rx, rz = (np.ones_like(r) if r.size == 1 else r for r in (rx, rz))
+    return refined_edges(grid, rx, rz)
+
+
+def _level(
+    state: MixtureState, level: str, estimates: list[ErrorEstimate] | None = None, size_map: SizeMapEstimate | None = None
+) -> dict[str, Any]:
+    """What one solve reports: its grid, cost and, for a fine solve, its estimates."""
+    grid = state.field.grid
+    entry: dict[str, Any] = {
+        "level": level,
+        "shape": list(grid.shape),
+        "cells": int(grid.mask.sum()),
+        "wall_time": state.info.get("wall_time"),
+        "iterations": state.iterations,
+        "picard_steps": state.info.get("picard_steps"),
+        "picard_error": state.info.get("picard_error"),
+    }
+    if estimates is not None and size_map is not None:
+        entry["error_estimate"] = [e.as_dict() for e in estimates]
+        entry["size_map_estimate"] = size_map.as_dict()
+    return entry
+
+
+def _answer(
+    fine: MixtureState,
+    field: KinematicField,
+    estimates: list[ErrorEstimate],
+    size_map: SizeMapEstimate,
+    levels: list[dict[str, Any]],
+    wall_time: float,
+) -> MixtureState:
+    """The finer solve of the accepted pair, with its estimates and the solves that led to it."""
+    info = {
+        **fine.info.as_dict(),
+        "resolution": "auto",
+        "data_shape": list(field.shape),
+        "size_map_estimate": size_map.as_dict(),
+        "levels": levels,
+        "wall_time": wall_time,
+    }
+    return dataclasses.replace(fine, estimates=list(estimates), info=info)
+
+
+def _reachable(history: list[float], levels: list[dict[str, Any]], cells: int, budget: int, order: float) -> float:
+    """The error the largest affordable grid would reach, from error ∝ cells^(−p/2) (2D refinement).
+
+    From the last pair's estimate and cells where one was solved, else from :data:`DESIGN_ERROR` at the designed ``cells``.
+    """
+    if history:
+        last_cells = int(np.prod(levels[-1]["shape"]))
+        return float(history[-1] * min(1.0, last_cells / budget) ** (order / 2.0))
+    return float(DESIGN_ERROR * (cells / budget) ** (order / 2.0))
+
+
+def _not_reached(accuracy: float, reachable: float, why: str, budget: int, cap: int, memory: float, n_classes: int) -> AccuracyNotReached:
+    return AccuracyNotReached(
+        f"mixture of {n_classes} classes: accuracy {accuracy:g} asked, about {reachable:.2g} reachable within the budget of "
+        f"{budget} cells (at most {cap} for {n_classes} classes, {MAX_CLASS_CELLS} cells times classes per solve, and what a "
+        f"mixture solve fits in half the available memory, {memory / 1e9:.1f} GB); {why}. Fewer classes, a larger τ, a lower "
+        "accuracy (accuracy=...), or the field's grid (resolution='field') answer"
+    )

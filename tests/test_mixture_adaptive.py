@@ -1,0 +1,157 @@
+"""Steady mixtures on adapted grids: the dilute limit is the converged intruder, the exact Gray–Thornton column
+is reached, conservation holds on the designed grids, and the budget and memory guard refuse what they cannot reach.
+
+Round-off budget: Σφ = 1 and the inventories to 1e-12 (the Newton solves' own budget on ~1e4 cells, see
+test_mixture_steady); no bit-for-bit comparison of floats.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+import pytest
+from test_mixture_laws import DEPTH, PRESSURE, TAU, UniformShearGravity, gray_thornton
+
+import popbal
+import popbal.mixture.adaptive as adaptive
+from popbal import KineticStressDiffusivity, SegregationModel, steady_intruder
+from popbal.fields.grid import RectilinearGrid
+from popbal.fields.remap import remap_density
+from popbal.mixture import steady_mixture
+from popbal.mixture.accuracy import class_density
+from popbal.mixture.adaptive import adaptive_steady_mixture
+from popbal.numerics.accuracy import density_moments
+from popbal.numerics.grid_design import AccuracyNotReached, cell_budget, gradient_factors
+from popbal.statistics import l1_distance
+from popbal.verification import column_field
+
+ACCURACY = 0.02
+ROUND_OFF = 1e-12
+DILUTE_RATIO, DILUTE_TAU = 3.4, 5e-3  # a thin layer that the 62 × 12 field does not resolve, solved in seconds
+
+
+@pytest.fixture(scope="module")
+def small_field() -> popbal.KinematicField:
+    return popbal.perpetual_avalanche((62, 12))
+
+
+@pytest.fixture(scope="module")
+def dilute(small_field) -> popbal.MixtureState:
+    solve = functools.partial(steady_mixture, sizes=[1.0, DILUTE_RATIO], fractions=[1.0 - 1e-6, 1e-6], tau=DILUTE_TAU, estimate_error=False)
+    return adaptive_steady_mixture(small_field, solve, accuracy=ACCURACY)
+
+
+def test_a_class_of_vanishing_inventory_is_the_converged_intruder(small_field, dilute) -> None:
+    """Both converged to an estimated 2 %: widths within 2 % of each other, and the maps' L1 distance within
+    the two L1 estimates (the inventory of 1e-6 moves the bulk's harmonic mean by O(1e-6) only)."""
+    intruder = steady_intruder(small_field, DILUTE_RATIO, tau=DILUTE_TAU, accuracy=ACCURACY)
+    density = class_density(dilute, 1)
+    ours = density_moments(dilute.field.grid, density)
+    theirs = intruder.moments(0)
+    assert abs(ours.std_x / theirs.std_x - 1.0) < ACCURACY and abs(ours.std_z / theirs.std_z - 1.0) < ACCURACY
+    assert abs(ours.centroid_z - theirs.centroid_z) < ACCURACY * theirs.std_z
+    # compared on the data grid, which both grids subdivide: cell averages, free of the two grids' representations
+    grid, fine = small_field.grid, dilute.field.grid
+    on_data = remap_density(density, fine.x_edges, fine.z_edges, grid.x_edges, grid.z_edges)
+    distance = l1_distance(grid, on_data, intruder.density)
+    print(f"\ndilute limit: L1 distance {distance:.2e}, estimates {dilute.estimates[1].l1:.2e} + {intruder.error_estimate.l1:.2e}")
+    assert distance < dilute.estimates[1].l1 + intruder.error_estimate.l1
+    # the field's grid does not resolve it: the adapted grid is finer than the data and the estimate says so
+    assert dilute.field.grid.mask.size > small_field.grid.mask.size
+    assert dilute.estimates[1].relative_width <= ACCURACY and dilute.info["size_map_estimate"]["relative"] <= ACCURACY
+
+
+def test_conservation_and_bounds_on_the_designed_grid(small_field, dilute) -> None:
+    """The returned φ is the solver's own (nothing clipped): Σφ = 1, the bed's inventories, φ ≥ 0."""
+    assert dilute.sum_error < ROUND_OFF and dilute.inventory_error.max() < ROUND_OFF and dilute.min_fraction >= 0.0
+    bed = small_field.grid.integrate(np.ones(small_field.shape))
+    np.testing.assert_allclose(dilute.inventories, bed * np.array([1.0 - 1e-6, 1e-6]), rtol=ROUND_OFF)
+    assert [level["level"] for level in dilute.info["levels"]][:2] == ["pilot", "coarse"]
+    assert dilute.info["data_shape"] == list(small_field.shape) and dilute.info["resolution"] == "auto"
+    assert len(dilute.estimates) == 2 and dilute.grids[0] is dilute.field.grid
+
+
+LAW = UniformShearGravity(B=1.0, tilt=0.0, rate=2e-3)  # tests/test_mixture_laws.py's column: q = 139 1/m
+
+
+def gray_thornton_column() -> tuple[popbal.KinematicField, functools.partial]:
+    """The bidisperse column of test_mixture_laws on 20 cells (5 mm against a 7 mm front), and its mixture solve."""
+    model = SegregationModel(tau=TAU, segregation=LAW, diffusivity=KineticStressDiffusivity(size_exponent=0.0))
+    column = column_field(lambda z: np.full_like(z, PRESSURE), 20, DEPTH)
+    return column, functools.partial(steady_mixture, sizes=[1.0, 2.0], fractions=[0.7, 0.3], model=model, estimate_error=False)
+
+
+def exact_large_fraction(grid: RectilinearGrid, rate: float) -> np.ndarray:
+    """Cell means (1, nz) of the exact Gray–Thornton large-grain fraction (inventory 0.3), by 8-point Gauss–Legendre."""
+    nodes, weights = np.polynomial.legendre.leggauss(8)
+    points = grid.z[:, None] + 0.5 * np.diff(grid.z_edges)[:, None] * nodes[None]
+    return ((gray_thornton(points, rate, 0.3) * weights).sum(axis=1) / 2.0)[None, :]
+
+
+def test_the_gray_thornton_column_is_reached_on_adapted_grids() -> None:
+    """From a 20-cell column (5 mm cells against a 7 mm front), the adapted answer's large-grain map has the
+    exact profile's widths within the accuracy, and its estimated L1 error is within a factor 3 of the true one."""
+    column, solve = gray_thornton_column()
+    state = adaptive_steady_mixture(column, solve, accuracy=ACCURACY)
+    grid = state.field.grid
+    assert grid.shape[0] == 1 and grid.shape[1] > 20  # the one-cell-wide axis is not split
+    assert state.sum_error < ROUND_OFF and state.inventory_error.max() < ROUND_OFF and state.min_fraction >= 0.0
+    exact = exact_large_fraction(grid, LAW.rate)
+    exact_density = exact / grid.integrate(exact)
+    true = density_moments(grid, exact_density)
+    ours = density_moments(grid, class_density(state, 1))
+    assert abs(ours.std_z / true.std_z - 1.0) < ACCURACY and abs(ours.centroid_z - true.centroid_z) < ACCURACY * true.std_z
+    true_l1 = l1_distance(grid, class_density(state, 1), exact_density)
+    assert true_l1 / 3.0 <= state.estimates[1].l1 <= 3.0 * true_l1
+
+
+def test_a_tighter_accuracy_refines_the_pair_again_and_the_true_error_follows() -> None:
+    """On the Gray–Thornton column at accuracy 1e-4 the first pair (measured: 5e-4) is not enough: the loop refines
+    (measured: twice, 79 → 316 cells) and the answer's true width error against the exact profile is within 1e-4 too."""
+    column, solve = gray_thornton_column()
+    state = adaptive_steady_mixture(column, solve, accuracy=1e-4)
+    fines = [level for level in state.info["levels"] if level["level"] == "fine"]
+    assert len(fines) >= 2 and fines[-1]["cells"] > fines[0]["cells"]
+    grid = state.field.grid
+    exact = exact_large_fraction(grid, LAW.rate)
+    true = density_moments(grid, exact / grid.integrate(exact))
+    assert abs(density_moments(grid, class_density(state, 1)).std_z / true.std_z - 1.0) < 1e-4
+
+
+def test_a_grid_beyond_the_cell_budget_raises_with_the_accuracy_and_the_memory(small_field) -> None:
+    solve = functools.partial(steady_mixture, sizes=[1.0, 4.9], fractions=[1.0 - 1e-6, 1e-6], estimate_error=False)
+    with pytest.raises(AccuracyNotReached, match=r"accuracy 0\.02 asked, about \S+ reachable within the budget of 2000 cells.*GB"):
+        adaptive_steady_mixture(small_field, solve, max_cells=2000)
+
+
+def test_a_grid_beyond_the_memory_budget_is_refused(small_field, monkeypatch) -> None:
+    monkeypatch.setattr(adaptive, "available_memory", lambda: 2e6)
+    solve = functools.partial(steady_mixture, sizes=[1.0, 4.9], fractions=[1.0 - 1e-6, 1e-6], estimate_error=False)
+    with pytest.raises(AccuracyNotReached, match=r"needs a grid of \d+ cells, whose mixture solve of 2 classes needs .* GB"):
+        adaptive_steady_mixture(small_field, solve)
+
+
+def test_gradient_factors_resolve_a_front_and_leave_a_uniform_map_alone() -> None:
+    grid = RectilinearGrid.uniform((40, 10), 0.4, 0.1)
+    assert all(np.all(f == 1) for f in gradient_factors(grid, np.full(grid.shape, 2.0)))
+    front = np.tile(np.tanh((grid.x - 0.2) / 0.002), (10, 1)).T  # a front 2 mm wide on 10 mm cells, along x only
+    rx, rz = gradient_factors(grid, front)
+    assert rx[19] >= 5 and rx[20] >= 5 and rx[0] < rx[19] and np.all(rz == 1)
+
+
+def test_the_cell_budget_is_what_the_memory_estimate_allows() -> None:
+    assert cell_budget(1000, 1e12, lambda n: 8.0 * n) == 1000
+    assert cell_budget(1000, 800.0, lambda n: 8.0 * n) == 100
+
+
+def test_steady_mixture_solves_on_adapted_grids_by_name(small_field) -> None:
+    """``resolution="auto"`` is the adaptive solve; a bad name, a checkpoint or a field of initial fractions is refused."""
+    state = steady_mixture(small_field, [1.0, 2.0], [0.5, 0.5], resolution="auto")
+    assert state.info["resolution"] == "auto" and state.phi.shape[:2] != small_field.shape
+    assert state.sum_error < ROUND_OFF and state.inventory_error.max() < ROUND_OFF and state.min_fraction >= 0
+    for bad, message in (({"resolution": "fine"}, "resolution must be one of"), ({"checkpoint": "x.npz"}, "takes no checkpoint")):
+        with pytest.raises(popbal.InputError, match=message):
+            steady_mixture(small_field, [1.0, 2.0], [0.5, 0.5], **{"resolution": "auto", **bad})
+    with pytest.raises(popbal.InputError, match="starts well mixed"):
+        steady_mixture(small_field, [1.0, 2.0], np.full(small_field.shape + (2,), 0.5), resolution="auto")
