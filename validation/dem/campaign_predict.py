@@ -259,6 +259,7 @@ def reading_gravity_free(rows: list[dict], sizes: list[dict], correlation: float
     higher = [r for r in rows if r["law"] == "kinetic_stress_towards_higher"]
     best = min(higher, key=lambda r: r["kl_mean"])
     predicted = [p["statistic"] for p in best["per_size"]]
+    flat = [s["msd_flatness"] for s in sizes]
     return [
         f"**Reading.** Without gravity the intruders {'segregate' if min(low) > 0.5 else 'do not all segregate detectably'}: "
         "they spend "
@@ -273,8 +274,9 @@ def reading_gravity_free(rows: list[dict], sizes: list[dict], correlation: float
         "",
         "**What this does not show.** The kinetic pressure and the shear rate of this cell's profile correlate "
         f"at r = {correlation:+.2f}: they are {'collinear' if abs(correlation) > 0.9 else 'not collinear'}, so this run "
-        "cannot tell a law towards higher K from one towards higher shear rate; only gravity is separated. One seed and "
-        "one track per size: a first look.",
+        "cannot tell a law towards higher K from one towards higher shear rate; only gravity is separated. MSD/2t "
+        f"still grows by {min(flat):.2f}–{max(flat):.2f}× between the lags D is read at, so D may be underestimated, and "
+        "a larger D weakens every predicted segregation. One seed and one track per size: a first look.",
     ]
 
 
