@@ -153,7 +153,7 @@ DEM_RUNS: tuple[Study, ...] = (
         "run campaign a_seed1",
         ("validation/dem/campaign.py", "a", "--seed", "1", "--duration", "310"),
         ("validation/dem/runs/campaign/a_seed1/state.json",),
-        runtime="44 min wall, restartable (validation/dem/runs/campaign/a_seed1.log)",
+        runtime="99 min wall on a loaded machine, restartable (validation/dem/runs/campaign/a_seed1.log)",
         dem_run=True,
     ),
     Study(
@@ -386,6 +386,12 @@ STUDIES: tuple[Study, ...] = (
         ("validation/dem/campaign_predict.py", "b_seed1"),
         _results("dem_campaign_predict_b_seed1.json", "dem_campaign_predict_b_seed1.md", "dem_campaign_predict_b_seed1.png"),
         inputs=(*_results("closure_out_of_sample.json"), "validation/dem/runs/campaign/b_seed1/state.json"),
+    ),
+    Study(
+        "dem_campaign_predict_a_seed1",
+        ("validation/dem/campaign_predict.py", "a_seed1"),
+        _results("dem_campaign_predict_a_seed1.json", "dem_campaign_predict_a_seed1.md", "dem_campaign_predict_a_seed1.png"),
+        inputs=(*_results("closure_out_of_sample.json"), "validation/dem/runs/campaign/a_seed1/state.json"),
     ),
     Study(
         "dem_belt_order",
