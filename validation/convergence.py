@@ -168,7 +168,18 @@ class Eulerian:
     def steady(self, shape: tuple[int, int], size: float, closure: str, tau: float) -> np.ndarray:
         key = ("steady", shape, size, closure, tau)
         if key not in self._cache:
-            self._cache[key] = popbal.steady_intruder(self.fields[shape], size, tau=tau, closure=closure, segregation=SEGREGATION).density
+            # the study measures the exponentially fitted solve on each data grid, as the transient runs use it;
+            # the default adaptive solve converges independently of the data grid, so it would not be a grid study
+            self._cache[key] = popbal.steady_intruder(
+                self.fields[shape],
+                size,
+                tau=tau,
+                closure=closure,
+                segregation=SEGREGATION,
+                resolution="field",
+                scheme="exponential_fitting",
+                estimate_error=False,
+            ).density
         return self._cache[key]
 
     def bins(self, shape: tuple[int, int], density: np.ndarray, bins: tuple[int, int] = BINS) -> np.ndarray:
