@@ -20,7 +20,7 @@ from popbal import KineticStressDiffusivity, SegregationModel, steady_intruder
 from popbal.fields.grid import RectilinearGrid
 from popbal.fields.remap import remap_density
 from popbal.mixture import steady_mixture
-from popbal.mixture.accuracy import class_density
+from popbal.mixture.accuracy import SizeMapEstimate, class_density
 from popbal.mixture.adaptive import adaptive_steady_mixture
 from popbal.numerics.accuracy import density_moments
 from popbal.numerics.grid_design import AccuracyNotReached, cell_budget, gradient_factors
@@ -39,7 +39,9 @@ def small_field() -> popbal.KinematicField:
 
 @pytest.fixture(scope="module")
 def dilute(small_field) -> popbal.MixtureState:
-    solve = functools.partial(steady_mixture, sizes=[1.0, DILUTE_RATIO], fractions=[1.0 - 1e-6, 1e-6], tau=DILUTE_TAU, estimate_error=False)
+    solve = functools.partial(
+        steady_mixture, sizes=[1.0, DILUTE_RATIO], fractions=[1.0 - 1e-6, 1e-6], tau=DILUTE_TAU, estimate_error=False, resolution="field"
+    )
     return adaptive_steady_mixture(small_field, solve, accuracy=ACCURACY)
 
 
@@ -80,7 +82,9 @@ def gray_thornton_column() -> tuple[popbal.KinematicField, functools.partial]:
     """The bidisperse column of test_mixture_laws on 20 cells (5 mm against a 7 mm front), and its mixture solve."""
     model = SegregationModel(tau=TAU, segregation=LAW, diffusivity=KineticStressDiffusivity(size_exponent=0.0))
     column = column_field(lambda z: np.full_like(z, PRESSURE), 20, DEPTH)
-    return column, functools.partial(steady_mixture, sizes=[1.0, 2.0], fractions=[0.7, 0.3], model=model, estimate_error=False)
+    return column, functools.partial(
+        steady_mixture, sizes=[1.0, 2.0], fractions=[0.7, 0.3], model=model, estimate_error=False, resolution="field"
+    )
 
 
 def exact_large_fraction(grid: RectilinearGrid, rate: float) -> np.ndarray:
@@ -121,7 +125,7 @@ def test_a_tighter_accuracy_refines_the_pair_again_and_the_true_error_follows() 
 
 
 def test_a_grid_beyond_the_cell_budget_raises_with_the_accuracy_and_the_memory(small_field) -> None:
-    solve = functools.partial(steady_mixture, sizes=[1.0, 4.9], fractions=[1.0 - 1e-6, 1e-6], estimate_error=False)
+    solve = functools.partial(steady_mixture, sizes=[1.0, 4.9], fractions=[1.0 - 1e-6, 1e-6], estimate_error=False, resolution="field")
     with pytest.raises(AccuracyNotReached, match=r"accuracy 0\.02 asked, about \S+ reachable within the budget of 2000 cells.*GB"):
         adaptive_steady_mixture(small_field, solve, max_cells=2000)
 
@@ -129,7 +133,9 @@ def test_a_grid_beyond_the_cell_budget_raises_with_the_accuracy_and_the_memory(s
 def test_a_stretched_design_fits_the_budget_and_still_refines_the_data_grid(small_field) -> None:
     """The dilute 3.4 class's full design (measured: 75 × 50 cells on the 62 × 12 data grid) stretched to fit 1200 cells
     (measured: 62 × 18); below the data grid no stretch fits."""
-    solve = functools.partial(steady_mixture, sizes=[1.0, DILUTE_RATIO], fractions=[1.0 - 1e-6, 1e-6], tau=DILUTE_TAU, estimate_error=False)
+    solve = functools.partial(
+        steady_mixture, sizes=[1.0, DILUTE_RATIO], fractions=[1.0 - 1e-6, 1e-6], tau=DILUTE_TAU, estimate_error=False, resolution="field"
+    )
     pilot = adaptive._solved(solve, small_field, **adaptive.PILOT_TOLERANCES)
     full = adaptive._designed_edges(small_field.grid, pilot)
     assert (full[0].size - 1) * (full[1].size - 1) > 1200
@@ -142,7 +148,9 @@ def test_a_stretched_design_fits_the_budget_and_still_refines_the_data_grid(smal
 def test_a_refusal_never_claims_the_asked_accuracy_reachable(small_field, accuracy, fraction) -> None:
     """A budget cut below the design: the answer meets the accuracy, or the refusal's reachable error exceeds it
     (the budget's grid once claimed 0.005 reachable while refusing 0.02)."""
-    solve = functools.partial(steady_mixture, sizes=[1.0, DILUTE_RATIO], fractions=[1.0 - 1e-6, 1e-6], tau=DILUTE_TAU, estimate_error=False)
+    solve = functools.partial(
+        steady_mixture, sizes=[1.0, DILUTE_RATIO], fractions=[1.0 - 1e-6, 1e-6], tau=DILUTE_TAU, estimate_error=False, resolution="field"
+    )
     designed = adaptive_steady_mixture(small_field, solve, accuracy=accuracy)
     cells = next(level["cells"] for level in designed.info["levels"] if level["level"] == "fine")
     try:
@@ -156,7 +164,7 @@ def test_a_refusal_never_claims_the_asked_accuracy_reachable(small_field, accura
 
 def test_a_grid_beyond_the_memory_budget_is_refused(small_field, monkeypatch) -> None:
     monkeypatch.setattr(adaptive, "available_memory", lambda: 2e6)
-    solve = functools.partial(steady_mixture, sizes=[1.0, 4.9], fractions=[1.0 - 1e-6, 1e-6], estimate_error=False)
+    solve = functools.partial(steady_mixture, sizes=[1.0, 4.9], fractions=[1.0 - 1e-6, 1e-6], estimate_error=False, resolution="field")
     with pytest.raises(AccuracyNotReached, match=r"needs a grid of \d+ cells, whose mixture solve of 2 classes needs .* GB"):
         adaptive_steady_mixture(small_field, solve)
 
@@ -184,3 +192,23 @@ def test_steady_mixture_solves_on_adapted_grids_by_name(small_field) -> None:
             steady_mixture(small_field, [1.0, 2.0], [0.5, 0.5], **{"resolution": "auto", **bad})
     with pytest.raises(popbal.InputError, match="starts well mixed"):
         steady_mixture(small_field, [1.0, 2.0], np.full(small_field.shape + (2,), 0.5), resolution="auto")
+
+
+def test_the_default_keeps_a_field_grid_that_meets_the_accuracy_and_refines_one_that_does_not() -> None:
+    """``steady_mixture``'s default (``resolution="auto"``) solves the field's grid with its pair estimate first: that is
+    the answer where it meets the accuracy (no pilot, no second grid), and the first level of the refinement where not."""
+    field, mixture = popbal.perpetual_avalanche((31, 6)), ([1.0, 2.0], [0.5, 0.5])
+    kept = steady_mixture(field, *mixture, tau=0.2)
+    on_field = steady_mixture(field, *mixture, tau=0.2, resolution="field")
+    assert kept.info["resolution"] == "auto" and [level["level"] for level in kept.info["levels"]] == ["field"]
+    # the same solve of the same grid: equal to the round-off of one Newton solve (relative residual 1e-13)
+    np.testing.assert_allclose(kept.phi, on_field.phi, rtol=0, atol=1e-10)
+    assert adaptive.accuracy_met(kept, kept.estimates, SizeMapEstimate(**kept.info["size_map_estimate"]), 0.02)
+    refined = steady_mixture(field, *mixture, tau=0.02)
+    first = refined.info["levels"][0]
+    assert first["level"] == "field" and first["shape"] == [31, 6] and "pilot" not in [lv["level"] for lv in refined.info["levels"]]
+    # it was refined because the field's grid missed the accuracy, and the answer meets it on a finer grid
+    assert first["size_map_estimate"]["relative"] > 0.02
+    assert refined.field.grid.mask.size > field.grid.mask.size
+    assert refined.info["size_map_estimate"]["relative"] <= 0.02
+    assert refined.sum_error < ROUND_OFF and refined.inventory_error.max() < ROUND_OFF and refined.min_fraction >= 0

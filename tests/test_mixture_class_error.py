@@ -23,7 +23,7 @@ LARGEST = 64
 @pytest.fixture(scope="module")
 def ladder() -> dict[int, popbal.MixtureState]:
     field = popbal.perpetual_avalanche((62, 12))
-    return {n: steady_mixture(field, size_classes(lognormal=(1.0, 0.3), n=n)) for n in (8, 16, 32, LARGEST)}
+    return {n: steady_mixture(field, size_classes(lognormal=(1.0, 0.3), n=n), resolution="field") for n in (8, 16, 32, LARGEST)}
 
 
 @pytest.mark.parametrize("cut", [{"lognormal": (1.0, 0.3)}, {"uniform": (0.5, 2.0)}, {"sieve": ([0.4, 1.0, 2.5], [0.0, 0.6, 1.0])}])
@@ -71,7 +71,7 @@ def test_class_solves_cost_a_fraction_of_the_call(ladder) -> None:
 
 
 def test_explicit_classes_say_why_they_have_no_class_part() -> None:
-    state = steady_mixture(popbal.perpetual_avalanche((31, 6)), [1.0, 2.0], [0.5, 0.5], tau=0.02)
+    state = steady_mixture(popbal.perpetual_avalanche((31, 6)), [1.0, 2.0], [0.5, 0.5], tau=0.02, resolution="field")
     error = state.info["size_map_error"]["harmonic_mean_size"]
     assert error["classes"] is None and "explicit classes" in error["classes_note"]
     assert error["total"]["relative"] == pytest.approx(error["grid"]["relative"], rel=1e-12)

@@ -74,8 +74,12 @@ def test_an_interrupted_steady_run_restarts_from_its_last_state(tmp_path, capsys
         steady_mixture(
             perpetual_avalanche((62, 12)), size_classes([1.0, 2.0], [0.5, 0.5]), max_iterations=3,
             checkpoint=out / mixture.CHECKPOINT_NAME,
+            resolution="field",
         )  # fmt: skip
-    argv = ["mixture", "--sizes", "1,2", "--fractions", "0.5,0.5", "--grid", "62x12", "--out", str(out)]
+    argv = ["mixture", "--sizes", "1,2", "--fractions", "0.5,0.5", "--grid", "62x12", "--resolution", "field", "--out", str(out)]
+    with pytest.raises(SystemExit) as exit_info:  # adapted grids are not restartable: said, not ignored
+        popbal.cli.main([*argv[:-4], "--out", str(out), "--restart"])
+    assert exit_info.value.code == 2 and "add --resolution field" in capsys.readouterr().err
     assert popbal.cli.main([*argv, "--restart"]) == 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["solver"]["resumed_from_step"] == 3 and summary["solver"]["residual"] < 1e-13
@@ -89,6 +93,7 @@ def test_an_interrupted_steady_run_restarts_from_its_last_state(tmp_path, capsys
     steady_mixture(
         perpetual_avalanche((62, 12)), size_classes([1.0, 2.0], [0.5, 0.5]), max_iterations=3,
         checkpoint=out / mixture.CHECKPOINT_NAME, residual_tolerance=1e-3,
+        resolution="field",
     )  # fmt: skip
     with pytest.raises(SystemExit) as exit_info:
         popbal.cli.main([*argv, "--restart", "--tau", "2e-3"])

@@ -57,8 +57,8 @@ def coarse_states() -> tuple:
     and to 1e-10 of the fixed point."""
     field = perpetual_avalanche((62, 12))
     classes = size_classes(lognormal=(1.0, 0.3), n=4)
-    state = steady_mixture(field, classes, estimate_error=False)
-    reference = steady_mixture(field, classes, estimate_error=False, picard_tolerance=1e-10)
+    state = steady_mixture(field, classes, estimate_error=False, resolution="field")
+    reference = steady_mixture(field, classes, estimate_error=False, picard_tolerance=1e-10, resolution="field")
     return field, state, reference
 
 
@@ -82,8 +82,10 @@ def test_the_newton_answer_is_a_valid_mixture(coarse_states) -> None:
 def test_defect_correction_reaches_the_same_fixed_point() -> None:
     field = perpetual_avalanche((31, 6))
     classes = size_classes([1.0, 2.0], [0.5, 0.5])
-    defect = steady_mixture(field, classes, estimate_error=False, iteration=CorrectedIteration("defect"), max_iterations=400)
-    newton = steady_mixture(field, classes, estimate_error=False)
+    defect = steady_mixture(
+        field, classes, estimate_error=False, iteration=CorrectedIteration("defect"), max_iterations=400, resolution="field"
+    )
+    newton = steady_mixture(field, classes, estimate_error=False, resolution="field")
     assert class_l1(field, defect.phi, newton.phi) < 2 * PICARD_TOLERANCE
     assert defect.sum_error < ROUND_OFF and defect.min_fraction >= 0.0
 
@@ -91,10 +93,10 @@ def test_defect_correction_reaches_the_same_fixed_point() -> None:
 def test_the_estimate_pair_reports_its_second_solve_and_either_start_agrees() -> None:
     field = perpetual_avalanche((62, 12))
     classes = size_classes([1.0, 2.0], [0.5, 0.5])
-    state = steady_mixture(field, classes)
+    state = steady_mixture(field, classes, resolution="field")
     second = state.info["second_solve"]
     assert second["wall_time"] > 0 and second["corrected_start"] == "prolonged coarse answer"
-    coarse_first = steady_mixture(field, classes, iteration=CorrectedIteration(coarse_start=True))
+    coarse_first = steady_mixture(field, classes, iteration=CorrectedIteration(coarse_start=True), resolution="field")
     assert class_l1(field, coarse_first.phi, state.phi) < 2 * PICARD_TOLERANCE
     for a, b in zip(state.error_estimate, coarse_first.error_estimate, strict=True):
         assert a.l1 == pytest.approx(b.l1, rel=0.05)  # the coarse solves differ by their tolerance only
@@ -102,10 +104,12 @@ def test_the_estimate_pair_reports_its_second_solve_and_either_start_agrees() ->
 
 def test_the_residual_tolerance_keyword() -> None:
     field = perpetual_avalanche((31, 6))
-    state = steady_mixture(field, [1.0, 2.0], [0.5, 0.5], estimate_error=False, scheme="exponential_fitting", residual_tolerance=1e-6)
+    state = steady_mixture(
+        field, [1.0, 2.0], [0.5, 0.5], estimate_error=False, scheme="exponential_fitting", residual_tolerance=1e-6, resolution="field"
+    )
     assert state.residual < 1e-6
     with pytest.raises(TypeError):
-        steady_mixture(field, [1.0, 2.0], [0.5, 0.5], tol=1e-6)
+        steady_mixture(field, [1.0, 2.0], [0.5, 0.5], tol=1e-6, resolution="field")
 
 
 @pytest.mark.parametrize(("arguments", "message"), [(("jacobi",), "method must be one of"), (("newton", 0.0), "start_tolerance")])
@@ -120,7 +124,7 @@ def test_newton_that_crawls_goes_on_by_picard(monkeypatch) -> None:
 
     monkeypatch.setattr(correction, "CORRECTED_NEWTON_STEPS", 2)
     field = perpetual_avalanche((31, 6))
-    state = steady_mixture(field, [1.0, 2.0], [0.5, 0.5], estimate_error=False)
+    state = steady_mixture(field, [1.0, 2.0], [0.5, 0.5], estimate_error=False, resolution="field")
     assert state.info["corrected_iteration"] == "newton, then picard"
     assert state.residual < 1e-13 and state.sum_error < ROUND_OFF and state.inventory_error.max() < ROUND_OFF
     assert state.min_fraction > 0.0 and state.info["picard_error"] < PICARD_TOLERANCE

@@ -59,7 +59,11 @@ def coarse_member() -> popbal.MixtureState:
     """The 8-class steady state on a small field, solved as the error estimate's members are."""
     field = popbal.perpetual_avalanche((62, 12))
     return steady_mixture(
-        field, size_classes(lognormal=(1.0, 0.3), n=8), estimate_error=False, picard_tolerance=SECOND_SOLVE_PICARD_FACTOR * PICARD_TOLERANCE
+        field,
+        size_classes(lognormal=(1.0, 0.3), n=8),
+        estimate_error=False,
+        picard_tolerance=SECOND_SOLVE_PICARD_FACTOR * PICARD_TOLERANCE,
+        resolution="field",
     )
 
 
@@ -69,7 +73,7 @@ def test_warm_started_class_levels_agree_with_levels_from_well_mixed_for_fewer_s
     solved: dict[str, list[popbal.MixtureState]] = {"cold": [], "warm": []}
 
     def cold(classes):
-        solved["cold"].append(steady_mixture(state.field, classes, estimate_error=False, picard_tolerance=loose))
+        solved["cold"].append(steady_mixture(state.field, classes, estimate_error=False, picard_tolerance=loose, resolution="field"))
         return solved["cold"][-1]
 
     def warm(classes, start):

@@ -39,7 +39,9 @@ def small_field() -> popbal.KinematicField:
 
 @pytest.mark.parametrize("name", LAWS)
 def test_every_law_drives_a_mixture_and_conserves_volume(small_field, name: str) -> None:
-    state = steady_mixture(small_field, [1.0, 1.5, 2.5], [0.5, 0.3, 0.2], segregation=LAWS[name], tau=0.01, estimate_error=False)
+    state = steady_mixture(
+        small_field, [1.0, 1.5, 2.5], [0.5, 0.3, 0.2], segregation=LAWS[name], tau=0.01, estimate_error=False, resolution="field"
+    )
     assert state.sum_error < 1e-12 and state.inventory_error.max() < 1e-12 and state.phi.min() >= 0
     # it segregates: the largest class's share spans a range, not the bed fraction everywhere
     large = state.select(2)[small_field.mask]
@@ -49,7 +51,7 @@ def test_every_law_drives_a_mixture_and_conserves_volume(small_field, name: str)
 @pytest.mark.parametrize("name", ["shear_gravity", "kinetic_stress+shear_gravity"])
 def test_a_class_of_tiny_inventory_is_the_intruder_under_the_same_law(small_field, name: str) -> None:
     law, ratio = LAWS[name], 2.5
-    options = {"scheme": "exponential_fitting", "estimate_error": False}
+    options = {"scheme": "exponential_fitting", "estimate_error": False, "resolution": "field"}
     state = steady_mixture(small_field, [1.0, ratio], [1.0 - 1e-6, 1e-6], segregation=law, tau=0.01, **options)
     density = state.select(1) / small_field.grid.integrate(state.select(1))
     intruder = steady_intruder(small_field, ratio, segregation=law, tau=0.01, **FIELD_GRID).density
@@ -63,7 +65,9 @@ def test_opposite_terms_cancel_for_intruders_and_mixtures(small_field) -> None:
     density = steady_intruder(small_field, 4.9, segregation=law, **FIELD_GRID).density
     uniform = 1.0 / small_field.grid.integrate(np.ones(small_field.shape))
     np.testing.assert_allclose(density[small_field.mask], uniform, rtol=1e-9)
-    state = steady_mixture(small_field, [1.0, 2.0], [0.6, 0.4], segregation=law, scheme="exponential_fitting", estimate_error=False)
+    state = steady_mixture(
+        small_field, [1.0, 2.0], [0.6, 0.4], segregation=law, scheme="exponential_fitting", estimate_error=False, resolution="field"
+    )
     np.testing.assert_allclose(state.select(1)[small_field.mask], 0.4, rtol=0, atol=1e-9)
     single = steady_intruder(small_field, 4.9, segregation=SegregationSum((KineticStressSegregation(),)), **FIELD_GRID)
     # a sum of one term is that term, to the arithmetic of one addition of zero
@@ -108,7 +112,7 @@ def test_bidisperse_column_converges_to_the_gray_thornton_profile() -> None:
         errors[scheme] = []
         for n in cells:
             column = column_field(lambda z: np.full_like(z, PRESSURE), int(n), DEPTH)
-            state = steady_mixture(column, [1.0, RATIO], [0.7, 0.3], model=model, scheme=scheme, estimate_error=False)
+            state = steady_mixture(column, [1.0, RATIO], [0.7, 0.3], model=model, scheme=scheme, estimate_error=False, resolution="field")
             assert state.sum_error < 1e-12 and state.inventory_error.max() < 1e-12
             # cell means of the exact profile by 4-point Gauss–Legendre, against the cell values
             nodes, weights = np.polynomial.legendre.leggauss(4)
@@ -137,7 +141,7 @@ def test_a_nearly_segregated_column_converges_steady_and_in_time(rate: float) ->
     law = UniformShearGravity(B=1.0, tilt=0.0, rate=rate)
     model = SegregationModel(tau=TAU, segregation=law, diffusivity=KineticStressDiffusivity(size_exponent=0.0))
     column = column_field(lambda z: np.full_like(z, PRESSURE), 27, DEPTH)
-    state = steady_mixture(column, [1.0, RATIO], [0.5, 0.5], model=model)
+    state = steady_mixture(column, [1.0, RATIO], [0.5, 0.5], model=model, resolution="field")
     assert state.sum_error < 1e-12 and state.inventory_error.max() < 1e-12 and state.min_fraction >= 0
     nodes, weights = np.polynomial.legendre.leggauss(64)
     edges = column.grid.z_edges
@@ -150,7 +154,9 @@ def test_a_nearly_segregated_column_converges_steady_and_in_time(rate: float) ->
     away = np.abs(np.arange(27) - front) > 2
     assert np.abs(large - exact)[away].max() < 1e-6, np.round(large, 4)
     assert np.mean(np.abs(large - exact)) < 0.5 / 27, (np.round(large, 3), np.round(exact, 3))
-    run = popbal.evolve_mixture(column, [1.0, RATIO], [0.5, 0.5], 40.0, dt=0.5, model=model, n_snapshots=2, estimate_error=False)
+    run = popbal.evolve_mixture(
+        column, [1.0, RATIO], [0.5, 0.5], 40.0, dt=0.5, model=model, n_snapshots=2, estimate_error=False, resolution="field"
+    )
     final = run.snapshots[-1, 0, :, 1]
     assert final.min() >= 0 and abs(float(np.sum(final)) - 13.5) < 1e-10
     assert np.mean(np.abs(final - large)) < 1e-3, (np.round(final, 3), np.round(large, 3))
@@ -179,6 +185,7 @@ def test_a_shear_rate_diffusivity_equal_to_the_kinetic_one_gives_the_same_states
             model=SegregationModel(tau=TAU, segregation=law, diffusivity=d),
             scheme="exponential_fitting",
             estimate_error=False,
+            resolution="field",
         )  # fmt: skip
         for d in (KineticStressDiffusivity(size_exponent=0.0), shear)
     ]
@@ -194,6 +201,7 @@ def test_a_shear_rate_diffusivity_equal_to_the_kinetic_one_gives_the_same_states
     state = steady_mixture(
         column, [1.0, RATIO], [0.7, 0.3], model=SegregationModel(tau=TAU, segregation=law, diffusivity=wider),
         scheme="exponential_fitting", estimate_error=False,
+        resolution="field",
     )  # fmt: skip
     exact = gray_thornton(column.z, law.rate / 2, 0.3)  # q ∝ G/D: the profile of half the drift at the old D
     assert np.mean(np.abs(state.phi[0, :, 1] - exact)) < 1e-3

@@ -57,8 +57,8 @@ def test_newton_from_a_finer_answers_cell_averages_reaches_the_fixed_point() -> 
     old criterion stopped 1.0e-2 away), its reported distance is not below the true one, and the invariants hold."""
     classes = popbal.size_classes(lognormal=(1.0, 0.3), n=4)
     field = popbal.perpetual_avalanche((50, 40))
-    fine = steady_mixture(popbal.perpetual_avalanche((100, 80)), classes, estimate_error=False)
-    reference = steady_mixture(field, classes, estimate_error=False, picard_tolerance=REFERENCE_TOLERANCE)
+    fine = steady_mixture(popbal.perpetual_avalanche((100, 80)), classes, estimate_error=False, resolution="field")
+    reference = steady_mixture(field, classes, estimate_error=False, picard_tolerance=REFERENCE_TOLERANCE, resolution="field")
     assert reference.info["picard_error"] < 10.0 * REFERENCE_TOLERANCE
     geometry, _, _, newton = mixture_problem(field, classes, None, model_of_call(None))
     start = Iterate(newton.exchange.evaluate(geometry.from_grid(prolonged(fine, field))), np.zeros(len(classes)))

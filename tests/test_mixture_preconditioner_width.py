@@ -53,7 +53,7 @@ def test_the_default_call_solves_its_coarse_member_with_the_coarse_width(monkeyp
             super().__init__(exchange, inventories, preconditioner_width=preconditioner_width)
 
     monkeypatch.setattr(steady, "MixtureNewton", Recording)
-    state = steady_mixture(popbal.perpetual_avalanche((31, 6)), [1.0, 2.0], [0.5, 0.5])
+    state = steady_mixture(popbal.perpetual_avalanche((31, 6)), [1.0, 2.0], [0.5, 0.5], resolution="field")
     assert state.info.extra["second_solve"]["iterations"] > 0
     # the field's own solve is built by mixture_problem (the fine width); the estimate's coarser grid by _second_solve
     assert widths == [steady.COARSE_PRECONDITIONER_WIDTH] and steady.COARSE_PRECONDITIONER_WIDTH < PRECONDITIONER_WIDTH

@@ -113,10 +113,10 @@ def test_bad_distributions_are_rejected(kwargs: dict, message: str) -> None:
 def test_bad_solver_options_are_rejected() -> None:
     field = perpetual_avalanche((8, 4))
     with pytest.raises(ValueError, match="unknown diffusion 'fick'; choose one of 'class', 'common'"):
-        steady_mixture(field, [1.0, 2.0], [0.5, 0.5], diffusion="fick")  # type: ignore[arg-type]
+        steady_mixture(field, [1.0, 2.0], [0.5, 0.5], diffusion="fick", resolution="field")  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="tau \\(correlation time\\) must be a finite number > 0"):
-        steady_mixture(field, [1.0, 2.0], [0.5, 0.5], tau=0.0)
+        steady_mixture(field, [1.0, 2.0], [0.5, 0.5], tau=0.0, resolution="field")
     with pytest.raises(ValueError, match="explicit sizes need their volume fractions"):
-        steady_mixture(field, [1.0, 2.0])
+        steady_mixture(field, [1.0, 2.0], resolution="field")
     with pytest.raises(ValueError, match="give fractions only with explicit sizes"):
-        steady_mixture(field, size_classes(uniform=(1.0, 2.0), n=2), [0.5, 0.5])
+        steady_mixture(field, size_classes(uniform=(1.0, 2.0), n=2), [0.5, 0.5], resolution="field")

@@ -36,7 +36,9 @@ def small_field() -> KinematicField:
 @pytest.mark.parametrize("ratio", [0.5, 2.0, 3.4])
 def test_a_class_of_tiny_inventory_is_the_intruder(small_field: KinematicField, ratio: float, scheme: str) -> None:
     """Both corrected Picard iterations are run to a distance of 1e-8 from their fixed points."""
-    state = steady_mixture(small_field, [1.0, ratio], [1.0 - 1e-6, 1e-6], scheme=scheme, estimate_error=False, picard_tolerance=1e-8)
+    state = steady_mixture(
+        small_field, [1.0, ratio], [1.0 - 1e-6, 1e-6], scheme=scheme, estimate_error=False, picard_tolerance=1e-8, resolution="field"
+    )
     grid = small_field.grid
     density = state.select(1) / grid.integrate(state.select(1))
     if scheme == "corrected":
@@ -57,7 +59,7 @@ def column_errors(sizes: np.ndarray, reference: np.ndarray, diffusion: str, cell
         inventories = exact_column_inventories(
             field.grid.z_edges, falling_pressure, sizes, reference, DEPTH / 2, C, TAU, diffusion, **closures
         )
-        state = steady_mixture(field, sizes, inventories / DEPTH, c=C, tau=TAU, diffusion=diffusion, **closures)
+        state = steady_mixture(field, sizes, inventories / DEPTH, c=C, tau=TAU, diffusion=diffusion, resolution="field", **closures)
         exact = exact_column_fractions(field.z, falling_pressure, sizes, reference, DEPTH / 2, C, TAU, diffusion, **closures)
         errors.append(np.mean(np.abs(state.phi[0] - exact)))
         assert state.sum_error < 1e-12 and state.inventory_error.max() < 1e-12
@@ -121,6 +123,7 @@ def test_mean_size_follows_the_direction_where_kinetic_pressure_falls(diffusion:
         tau=TAU,
         diffusion=diffusion,
         segregation=KineticStressSegregation(towards),
+        resolution="field",
     )
     sign = 1.0 if rising else -1.0
     assert np.all(sign * np.diff(state.mean_size[0]) > 0)
@@ -130,9 +133,9 @@ def test_mean_size_follows_the_direction_where_kinetic_pressure_falls(diffusion:
 
 def test_bad_segregation_and_closure_arguments_are_refused(small_field: KinematicField) -> None:
     with pytest.raises(TypeError, match="segregation must be a segregation closure"):
-        steady_mixture(small_field, [1.0, 2.0], [0.5, 0.5], segregation="higher")  # type: ignore[arg-type]
+        steady_mixture(small_field, [1.0, 2.0], [0.5, 0.5], segregation="higher", resolution="field")  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="unknown closure"):
-        steady_mixture(small_field, [1.0, 2.0], [0.5, 0.5], closure="stratonovich")  # type: ignore[arg-type]
+        steady_mixture(small_field, [1.0, 2.0], [0.5, 0.5], closure="stratonovich", resolution="field")  # type: ignore[arg-type]
 
 
 def test_conservation_and_bounds_on_a_masked_stretched_grid() -> None:
@@ -153,7 +156,7 @@ def test_conservation_and_bounds_on_a_masked_stretched_grid() -> None:
         p,
         mask=~((X > 0.2) & (X < 0.3) & (Z > 0.06)),
     )
-    state = steady_mixture(field, [1.0, 2.0, 4.0], [0.3, 0.3, 0.4])
+    state = steady_mixture(field, [1.0, 2.0, 4.0], [0.3, 0.3, 0.4], resolution="field")
     assert state.inventory_error.max() < 1e-12
     assert state.sum_error < 1e-12
     assert state.min_fraction > 0
@@ -161,7 +164,7 @@ def test_conservation_and_bounds_on_a_masked_stretched_grid() -> None:
 
 
 def test_bidisperse_state_on_the_paper_cell(small_field: KinematicField) -> None:
-    state = steady_mixture(small_field, [1.0, 2.0], [0.5, 0.5])
+    state = steady_mixture(small_field, [1.0, 2.0], [0.5, 0.5], resolution="field")
     print(f"\nbidisperse 62 × 12: {state.iterations} Newton steps, residual {state.residual:.1e}, {state.diagnostics()}")
     assert state.residual < 1e-13
     assert state.inventory_error.max() < 1e-12 and state.sum_error < 1e-12 and state.min_fraction > 0
@@ -174,7 +177,7 @@ def test_bidisperse_state_on_the_paper_cell(small_field: KinematicField) -> None
 
 
 def test_one_class_stays_uniform(small_field: KinematicField) -> None:
-    state = steady_mixture(small_field, [1.0], [1.0])
+    state = steady_mixture(small_field, [1.0], [1.0], resolution="field")
     np.testing.assert_allclose(state.phi[small_field.mask], 1.0, rtol=0, atol=1e-14)
 
 
@@ -182,7 +185,7 @@ def test_one_class_stays_uniform(small_field: KinematicField) -> None:
 @pytest.mark.parametrize("classes", [size_classes([1.0, 2.0], [0.5, 0.5]), size_classes(lognormal=(1.0, 0.3), n=8)])
 def test_steady_mixtures_on_the_default_field(classes) -> None:
     """The validation cases of ``validation/mixture_maps.py`` (about 10 s together)."""
-    state = steady_mixture(default_field(), classes)
+    state = steady_mixture(default_field(), classes, resolution="field")
     assert state.residual < 1e-13
     assert state.inventory_error.max() < 1e-12 and state.sum_error < 1e-12 and state.min_fraction > 0
 
@@ -196,6 +199,6 @@ def test_error_estimate_bounds_the_column_error_within_a_factor_of_three(scheme:
     z = field.grid.z_edges
     exact_model = (falling_pressure, sizes, reference, DEPTH / 2, C, TAU, "class")
     inventories = exact_column_inventories(z, *exact_model, **closures)
-    state = steady_mixture(field, sizes, inventories / DEPTH, c=C, tau=TAU, scheme=scheme, **closures)
+    state = steady_mixture(field, sizes, inventories / DEPTH, c=C, tau=TAU, scheme=scheme, resolution="field", **closures)
     cells = np.array([exact_column_inventories(z[j : j + 2], *exact_model, **closures) for j in range(field.shape[1])])
     check_column_estimates(state.phi[0], cells / np.diff(z)[:, None], z, state.error_estimate, scheme)

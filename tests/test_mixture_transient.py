@@ -18,13 +18,13 @@ def small_field() -> KinematicField:
 
 @pytest.mark.parametrize("scheme", ["exponential_fitting", "corrected"])
 def test_long_implicit_run_keeps_invariants_and_reaches_the_steady_state(small_field: KinematicField, scheme: str) -> None:
-    run = evolve_mixture(small_field, [1.0, 2.0], [0.5, 0.5], t_end=600.0, dt=1.0, n_snapshots=7, scheme=scheme)
+    run = evolve_mixture(small_field, [1.0, 2.0], [0.5, 0.5], t_end=600.0, dt=1.0, n_snapshots=7, scheme=scheme, resolution="field")
     worst = run.worst_over_time()
     print(f"\n600 steps of 1 s, {scheme}: {worst}, {run.info['newton_iterations']} Newton iterations")
     assert worst["max_inventory_error"] < 1e-12
     assert worst["sum_error"] < 1e-12
     assert worst["min_fraction"] >= 0.0
-    steady = steady_mixture(small_field, [1.0, 2.0], [0.5, 0.5], scheme=scheme, estimate_error=False).phi
+    steady = steady_mixture(small_field, [1.0, 2.0], [0.5, 0.5], scheme=scheme, estimate_error=False, resolution="field").phi
     distances = np.array([np.abs(run.snapshots[i] - steady).max() for i in range(len(run.times))])
     print(f"max |φ(t) − φ_steady|: {distances}")
     assert distances[0] > 0.3
@@ -39,7 +39,7 @@ def test_long_implicit_run_keeps_invariants_and_reaches_the_steady_state(small_f
 
 def test_lognormal_run_with_large_steps_keeps_invariants(small_field: KinematicField) -> None:
     classes = size_classes(lognormal=(1.0, 0.4), n=6)
-    run = evolve_mixture(small_field, classes, None, t_end=400.0, dt=20.0, n_snapshots=3, diffusion="common")
+    run = evolve_mixture(small_field, classes, None, t_end=400.0, dt=20.0, n_snapshots=3, diffusion="common", resolution="field")
     worst = run.worst_over_time()
     assert worst["max_inventory_error"] < 1e-12 and worst["sum_error"] < 1e-12 and worst["min_fraction"] >= 0.0
 
@@ -47,18 +47,18 @@ def test_lognormal_run_with_large_steps_keeps_invariants(small_field: KinematicF
 def test_initial_state_is_evolved_with_its_own_inventories(small_field: KinematicField, rng: np.random.Generator) -> None:
     phi = rng.random(small_field.shape + (3,))
     phi /= phi.sum(axis=-1, keepdims=True)
-    run = evolve_mixture(small_field, [1.0, 1.5, 3.0], phi, t_end=2.0, dt=0.5, n_snapshots=2)
+    run = evolve_mixture(small_field, [1.0, 1.5, 3.0], phi, t_end=2.0, dt=0.5, n_snapshots=2, resolution="field")
     np.testing.assert_allclose(run.snapshots[0], phi, rtol=0, atol=0)
     assert run.inventory_error.max() < 1e-12 and run.sum_error < 1e-12
     np.testing.assert_allclose(run.classes.fractions, run.initial_inventories / small_field.grid.cell_area.sum())
     with pytest.raises(ValueError, match="initial fractions must sum to 1 in every active cell"):
-        evolve_mixture(small_field, [1.0, 1.5, 3.0], 2 * phi, t_end=1.0)
+        evolve_mixture(small_field, [1.0, 1.5, 3.0], 2 * phi, t_end=1.0, resolution="field")
     with pytest.raises(ValueError, match="initial fractions must be non-negative"):
-        evolve_mixture(small_field, [1.0, 1.5, 3.0], phi - phi.mean(), t_end=1.0)
+        evolve_mixture(small_field, [1.0, 1.5, 3.0], phi - phi.mean(), t_end=1.0, resolution="field")
     with pytest.raises(ValueError, match="must have shape"):
-        evolve_mixture(small_field, [1.0, 1.5], phi, t_end=1.0)
+        evolve_mixture(small_field, [1.0, 1.5], phi, t_end=1.0, resolution="field")
     with pytest.raises(ValueError, match="t_end must be a finite number > 0"):
-        evolve_mixture(small_field, [1.0, 2.0], [0.5, 0.5], t_end=-1.0)
+        evolve_mixture(small_field, [1.0, 2.0], [0.5, 0.5], t_end=-1.0, resolution="field")
 
 
 @pytest.fixture(scope="module")
@@ -102,8 +102,8 @@ def test_pypde_path_agrees_with_implicit_path(tiny_field: KinematicField) -> Non
     final = eq.solve(initial, t_range=t_end, dt=dt / 4, solver="euler", tracker=[storage.tracker(interrupts=2.0)], backend="numba")
     phi = np.moveaxis(final.data, 0, -1)
     # py-pde's explicit path is exponential fitting's (the explicit cross-check of the implicit one)
-    coarse = evolve_mixture(tiny_field, sizes, fractions, t_end, dt=dt, n_snapshots=2, scheme="exponential_fitting").phi
-    fine = evolve_mixture(tiny_field, sizes, fractions, t_end, dt=dt / 2, n_snapshots=2, scheme="exponential_fitting")
+    coarse = evolve_mixture(tiny_field, sizes, fractions, t_end, dt=dt, n_snapshots=2, scheme="exponential_fitting", resolution="field").phi
+    fine = evolve_mixture(tiny_field, sizes, fractions, t_end, dt=dt / 2, n_snapshots=2, scheme="exponential_fitting", resolution="field")
     area = tiny_field.grid.cell_area[..., None]
     error_estimate = 2.0 * np.sum(np.abs(coarse - fine.phi) * area)
     distance = np.sum(np.abs(phi - fine.phi) * area)
@@ -120,7 +120,7 @@ def test_an_interrupted_transient_run_resumes_from_its_last_snapshot(tiny_field:
     import popbal.mixture.transient as transient
 
     arguments = dict(dt=0.5, n_snapshots=5)
-    reference = evolve_mixture(tiny_field, [1.0, 2.0], [0.5, 0.5], 4.0, **arguments)
+    reference = evolve_mixture(tiny_field, [1.0, 2.0], [0.5, 0.5], 4.0, **arguments, resolution="field")
     checkpoint = tmp_path / "run.npz"
     advance, calls = transient._Stepper.advance, []
 
@@ -132,15 +132,15 @@ def test_an_interrupted_transient_run_resumes_from_its_last_snapshot(tiny_field:
 
     monkeypatch.setattr(transient._Stepper, "advance", interrupted)
     with pytest.raises(KeyboardInterrupt):
-        evolve_mixture(tiny_field, [1.0, 2.0], [0.5, 0.5], 4.0, checkpoint=checkpoint, **arguments)
+        evolve_mixture(tiny_field, [1.0, 2.0], [0.5, 0.5], 4.0, checkpoint=checkpoint, **arguments, resolution="field")
     monkeypatch.setattr(transient._Stepper, "advance", advance)
-    resumed = evolve_mixture(tiny_field, [1.0, 2.0], [0.5, 0.5], 4.0, checkpoint=checkpoint, resume=True, **arguments)
+    resumed = evolve_mixture(tiny_field, [1.0, 2.0], [0.5, 0.5], 4.0, checkpoint=checkpoint, resume=True, **arguments, resolution="field")
     assert resumed.info["resumed_from_step"] == 4
     np.testing.assert_allclose(resumed.times, reference.times)
     # the resumed steps start from a fresh preconditioner: GMRES round-off only
     np.testing.assert_allclose(resumed.snapshots, reference.snapshots, rtol=0, atol=1e-12)
     with pytest.raises(ValueError, match="differs in: n_steps"):
-        evolve_mixture(tiny_field, [1.0, 2.0], [0.5, 0.5], 5.0, checkpoint=checkpoint, resume=True, **arguments)
+        evolve_mixture(tiny_field, [1.0, 2.0], [0.5, 0.5], 5.0, checkpoint=checkpoint, resume=True, **arguments, resolution="field")
 
 
 @pytest.mark.parametrize("scheme", ["corrected", "exponential_fitting"])
@@ -160,6 +160,6 @@ def test_transient_mixture_error_estimate_bounds_the_column_error(scheme: str) -
     model = dict(c=c, tau=tau, segregation=segregation)
     exact_model = (pressure, sizes, reference, depth / 2, c, tau, "class")
     inventories = exact_column_inventories(z, *exact_model, segregation=segregation)
-    run = evolve_mixture(field, sizes, inventories / depth, 3000.0, dt=10.0, scheme=scheme, n_snapshots=2, **model)
+    run = evolve_mixture(field, sizes, inventories / depth, 3000.0, dt=10.0, scheme=scheme, n_snapshots=2, **model, resolution="field")
     cells = np.array([exact_column_inventories(z[j : j + 2], *exact_model, segregation=segregation) for j in range(20)])
     check_column_estimates(run.phi[0], cells / np.diff(z)[:, None], z, run.error_estimate, scheme)

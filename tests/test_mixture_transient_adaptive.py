@@ -76,9 +76,11 @@ def test_an_initial_state_is_remapped_conservatively_and_designed_for(field) -> 
     assert run.field.shape[1] >= run.info["design"]["steady_shape"][1]
 
 
-def test_the_field_grid_stays_the_default_and_auto_takes_no_checkpoint(field, tmp_path) -> None:
+def test_auto_is_the_default_and_takes_no_checkpoint(field, tmp_path) -> None:
     run = evolve_mixture(field, SIZES, FRACTIONS, 1.0, dt=STEP, tau=TAU, estimate_error=False)
-    assert run.field.shape == field.shape
+    assert run.info["resolution"] == "auto" and run.field.shape == tuple(run.info["design"]["shape"])
+    on_field = evolve_mixture(field, SIZES, FRACTIONS, 1.0, dt=STEP, tau=TAU, estimate_error=False, resolution="field")
+    assert on_field.field.shape == field.shape and "resolution" not in on_field.info
     with pytest.raises(InputError, match="checkpoint"):
         evolve_mixture(field, SIZES, FRACTIONS, 1.0, tau=TAU, resolution="auto", checkpoint=tmp_path / "c.npz")
     with pytest.raises(InputError, match="resolution"):

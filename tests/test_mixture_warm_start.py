@@ -40,7 +40,7 @@ def invariants_hold(state: popbal.MixtureState) -> bool:
 @pytest.fixture(scope="module")
 def pair() -> tuple[popbal.MixtureState, popbal.MixtureState]:
     """The same mixture on a 31 × 6 and a 62 × 12 grid of the same bed, each from well mixed."""
-    solve = functools.partial(steady_mixture, sizes=SIZES, fractions=FRACTIONS, tau=TAU, estimate_error=False)
+    solve = functools.partial(steady_mixture, sizes=SIZES, fractions=FRACTIONS, tau=TAU, estimate_error=False, resolution="field")
     return solve(popbal.perpetual_avalanche((31, 6))), solve(popbal.perpetual_avalanche((62, 12)))
 
 
@@ -50,7 +50,7 @@ def test_a_start_from_another_grid_gives_the_same_answer_and_keeps_every_invaria
     mixed to within the two Picard tolerances, with Σφ = 1, the bed's inventories and φ ≥ 0, from nearer."""
     coarse, fine = pair
     source, target = (coarse, fine) if direction == "coarse to fine" else (fine, coarse)
-    warm = steady_mixture(target.field, SIZES, FRACTIONS, tau=TAU, estimate_error=False, start=source)
+    warm = steady_mixture(target.field, SIZES, FRACTIONS, tau=TAU, estimate_error=False, start=source, resolution="field")
     assert invariants_hold(warm)
     np.testing.assert_allclose(warm.inventories, target.inventories, rtol=ROUND_OFF)
     assert max(class_distances(warm, target)) < 2.0 * PICARD_TOLERANCE
@@ -62,7 +62,7 @@ def test_a_start_from_another_grid_gives_the_same_answer_and_keeps_every_invaria
 def test_a_start_of_other_classes_is_refused(pair) -> None:
     coarse, _ = pair
     with pytest.raises(InputError, match="start has 2 classes, the problem 3"):
-        steady_mixture(coarse.field, [1.0, 1.5, 2.0], [0.3, 0.4, 0.3], tau=TAU, estimate_error=False, start=coarse)
+        steady_mixture(coarse.field, [1.0, 1.5, 2.0], [0.3, 0.4, 0.3], tau=TAU, estimate_error=False, start=coarse, resolution="field")
 
 
 def test_the_adapted_pair_solved_finer_first_from_the_last_answer_moves_no_result_beyond_its_estimate() -> None:
@@ -70,7 +70,7 @@ def test_the_adapted_pair_solved_finer_first_from_the_last_answer_moves_no_resul
     tolerances (a solve that takes no keywords): the same grids, every class map within its own L1 estimate of the
     other's, and the same invariants."""
     field = popbal.perpetual_avalanche((31, 6))
-    solve = functools.partial(steady_mixture, sizes=SIZES, fractions=FRACTIONS, tau=TAU, estimate_error=False)
+    solve = functools.partial(steady_mixture, sizes=SIZES, fractions=FRACTIONS, tau=TAU, estimate_error=False, resolution="field")
     warm = adaptive_steady_mixture(field, solve)
     cold = adaptive_steady_mixture(field, lambda other: solve(other))
     assert [level["level"] for level in warm.info["levels"]][:3] == ["pilot", "fine", "coarse"]

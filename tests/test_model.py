@@ -48,8 +48,8 @@ def test_model_and_keywords_together_are_refused(field) -> None:
         lambda: popbal.steady_intruder(field, 2.0, tau=1e-3, model=model),
         lambda: popbal.evolve_intruder(field, 2.0, 1.0, c=10.0, model=model),
         lambda: popbal.IntruderPDE(field, 2.0, closure="ito", model=model),
-        lambda: popbal.steady_mixture(field, [1.0, 2.0], [0.5, 0.5], c=10.0, model=model),
-        lambda: popbal.evolve_mixture(field, [1.0, 2.0], [0.5, 0.5], 1.0, diffusion="common", model=model),
+        lambda: popbal.steady_mixture(field, [1.0, 2.0], [0.5, 0.5], c=10.0, model=model, resolution="field"),
+        lambda: popbal.evolve_mixture(field, [1.0, 2.0], [0.5, 0.5], 1.0, diffusion="common", model=model, resolution="field"),
         lambda: popbal.MixturePDE(field, [1.0, 2.0], tau=1e-3, model=model),
         lambda: popbal.lagrangian_intruder(field, 2.0, n_markers=10, t_end=0.1, c=10.0, model=model),
         lambda: popbal.ftle(field, 2.0, T=0.1, segregation=LOWER, model=model),
@@ -90,7 +90,7 @@ def test_diffusivity_exponent_reaches_the_operator(exponent: float) -> None:
 
 
 def test_mixture_diffusion_keyword_is_the_diffusivity_law(field) -> None:
-    options = {"scheme": "exponential_fitting", "estimate_error": False}
+    options = {"scheme": "exponential_fitting", "estimate_error": False, "resolution": "field"}
     common = popbal.steady_mixture(field, [1.0, 2.0], [0.5, 0.5], diffusion="common", **options)
     law = SegregationModel(diffusivity=KineticStressDiffusivity(size_exponent=0.0))
     by_model = popbal.steady_mixture(field, [1.0, 2.0], [0.5, 0.5], model=law, **options)
@@ -98,7 +98,9 @@ def test_mixture_diffusion_keyword_is_the_diffusivity_law(field) -> None:
     # both Newton-converged to a relative residual of 1e-13 from the same start
     np.testing.assert_allclose(common.phi, by_model.phi, rtol=0, atol=1e-10)
     with pytest.raises(InputError, match="mixtures take the diffusivity f τ p_k or τ p_k"):
-        popbal.steady_mixture(field, [1.0, 2.0], [0.5, 0.5], model=SegregationModel(diffusivity=KineticStressDiffusivity(0.5)))
+        popbal.steady_mixture(
+            field, [1.0, 2.0], [0.5, 0.5], model=SegregationModel(diffusivity=KineticStressDiffusivity(0.5)), resolution="field"
+        )
     with pytest.raises(InputError, match="MixturePDE's compiled rate evaluates one term with the size factor 1 − f"):
         popbal.MixturePDE(field, [1.0, 2.0], model=SegregationModel(segregation=popbal.ShearGravitySegregation()))
 

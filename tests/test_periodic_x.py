@@ -237,7 +237,7 @@ def test_the_py_pde_rate_conserves_probability_across_the_wrap() -> None:
 
 
 def test_a_mixture_uniform_in_x_gives_the_one_column_solution() -> None:
-    options = dict(c=C, tau=TAU, estimate_error=False, estimate_class_error=False)
+    options = dict(c=C, tau=TAU, estimate_error=False, estimate_class_error=False, resolution="field")
     many = steady_mixture(periodic_chute(6), SIZES, FRACTIONS, **options).phi
     one = steady_mixture(periodic_chute(1), SIZES, FRACTIONS, **options).phi
     np.testing.assert_allclose(many, np.broadcast_to(one, many.shape), rtol=0, atol=1e-11)
@@ -245,11 +245,11 @@ def test_a_mixture_uniform_in_x_gives_the_one_column_solution() -> None:
 
 def test_a_mixture_on_a_periodic_grid_keeps_its_sum_and_inventories() -> None:
     field = periodic_cell((16, 8))
-    steady = steady_mixture(field, SIZES, FRACTIONS, c=C, tau=TAU, estimate_error=False, estimate_class_error=False)
+    steady = steady_mixture(field, SIZES, FRACTIONS, c=C, tau=TAU, estimate_error=False, estimate_class_error=False, resolution="field")
     assert np.abs(steady.phi.sum(axis=-1) - 1.0).max() < 1e-13
     assert steady.inventory_error.max() < 1e-13 and steady.phi.min() > 0.0
     assert np.ptp(steady.phi[..., 0]) > 0.1  # it segregates
-    evolution = evolve_mixture(field, SIZES, FRACTIONS, 0.5, dt=0.05, c=C, tau=TAU, estimate_error=False, n_snapshots=3)
+    evolution = evolve_mixture(field, SIZES, FRACTIONS, 0.5, dt=0.05, c=C, tau=TAU, estimate_error=False, n_snapshots=3, resolution="field")
     worst = evolution.worst_over_time()
     assert worst["max_inventory_error"] < 1e-13 and worst["sum_error"] < 1e-13 and worst["min_fraction"] > 0.0
 

@@ -26,8 +26,10 @@ def results(field) -> dict[str, SegregationResult]:
     return {
         "steady": popbal.steady_intruder(field, [3.4, 1.2], resolution="field", scheme="exponential_fitting"),
         "evolve": popbal.evolve_intruder(field, 2.1, 1.0, dt=0.25, n_snapshots=3),
-        "mixture": steady_mixture(field, [1.0, 2.0], [0.5, 0.5], scheme="exponential_fitting"),
-        "mixture_evolution": evolve_mixture(field, [1.0, 2.0], [0.5, 0.5], t_end=1.0, dt=0.5, n_snapshots=2, estimate_error=False),
+        "mixture": steady_mixture(field, [1.0, 2.0], [0.5, 0.5], scheme="exponential_fitting", resolution="field"),
+        "mixture_evolution": evolve_mixture(
+            field, [1.0, 2.0], [0.5, 0.5], t_end=1.0, dt=0.5, n_snapshots=2, estimate_error=False, resolution="field"
+        ),
     }
 
 

@@ -123,10 +123,11 @@ def test_mixture_run_file_uses_the_whole_model(tmp_path, cli) -> None:
         scaling=popbal.PowerLawScaling(0.5),
         segregation=popbal.KineticStressSegregation("lower"),
     )
-    default = popbal.steady_mixture(field, [1.0, 2.0], [0.5, 0.5], **common)
+    # the default law on the grid the asked model's solve adapted
+    default = popbal.steady_mixture(asked.field, [1.0, 2.0], [0.5, 0.5], **common, resolution="field")
     large = asked.select(1)
-    # the run file's map is the API's under the same model (both Newton-converged: 1e-6 of the
-    # map's range covers the solver tolerance), and far from the default law's
+    # the run file's map is the API's under the same model, on the same adapted grid (both Newton-converged: 1e-6 of
+    # the map's range covers the solver tolerance), and far from the default law's
     np.testing.assert_allclose(cells["phi_1"], large, rtol=0, atol=1e-6 * np.ptp(large))
     assert np.abs(default.select(1) - large).max() > 100 * 1e-6 * np.ptp(large)
 

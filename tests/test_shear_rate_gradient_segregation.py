@@ -134,7 +134,9 @@ def test_a_bidisperse_column_converges_to_its_logistic_state() -> None:
     nodes, weights = np.polynomial.legendre.leggauss(4)
     for n in cells:
         field = column(int(n))
-        state = steady_mixture(field, [1.0, ratio], [0.7, 0.3], model=model(LAW), scheme="exponential_fitting", estimate_error=False)
+        state = steady_mixture(
+            field, [1.0, ratio], [0.7, 0.3], model=model(LAW), scheme="exponential_fitting", estimate_error=False, resolution="field"
+        )
         assert state.sum_error < 1e-12 and state.inventory_error.max() < 1e-12 and state.phi.min() >= 0
         edges = field.grid.z_edges
         half = 0.5 * np.diff(edges)
@@ -159,7 +161,9 @@ MIXTURE_LAWS = {
 
 @pytest.mark.parametrize("name", MIXTURE_LAWS)
 def test_a_mixture_conserves_volume_under_the_kinematic_term(small_field, name: str) -> None:
-    state = steady_mixture(small_field, [1.0, 1.5, 2.5], [0.5, 0.3, 0.2], segregation=MIXTURE_LAWS[name], tau=0.01, estimate_error=False)
+    state = steady_mixture(
+        small_field, [1.0, 1.5, 2.5], [0.5, 0.3, 0.2], segregation=MIXTURE_LAWS[name], tau=0.01, estimate_error=False, resolution="field"
+    )
     # Σφ = 1 and the inventories to round-off: the mean-subtracted size factor, face by face
     assert state.sum_error < 1e-12 and state.inventory_error.max() < 1e-12 and state.phi.min() >= 0
     large = state.select(2)[small_field.mask]
@@ -168,7 +172,9 @@ def test_a_mixture_conserves_volume_under_the_kinematic_term(small_field, name: 
 
 def test_a_mixture_evolves_with_its_volume_conserved(small_field) -> None:
     law = MIXTURE_LAWS["shear_rate_gradient"]
-    run = popbal.evolve_mixture(small_field, [1.0, 2.0], [0.6, 0.4], t_end=60.0, dt=5.0, n_snapshots=3, segregation=law, tau=0.01)
+    run = popbal.evolve_mixture(
+        small_field, [1.0, 2.0], [0.6, 0.4], t_end=60.0, dt=5.0, n_snapshots=3, segregation=law, tau=0.01, resolution="field"
+    )
     worst = run.worst_over_time()
     assert worst["max_inventory_error"] < 1e-12 and worst["sum_error"] < 1e-12 and worst["min_fraction"] >= 0.0
     assert np.abs(run.snapshots[-1] - run.snapshots[0]).max() > 1e-3  # it moved
@@ -178,7 +184,14 @@ def test_a_mixture_evolves_with_its_volume_conserved(small_field) -> None:
 def test_a_class_of_tiny_inventory_is_the_intruder_under_the_same_law(small_field, name: str) -> None:
     law, ratio = MIXTURE_LAWS[name], 2.5
     state = steady_mixture(
-        small_field, [1.0, ratio], [1.0 - 1e-6, 1e-6], segregation=law, tau=0.01, scheme="exponential_fitting", estimate_error=False
+        small_field,
+        [1.0, ratio],
+        [1.0 - 1e-6, 1e-6],
+        segregation=law,
+        tau=0.01,
+        scheme="exponential_fitting",
+        estimate_error=False,
+        resolution="field",
     )
     density = state.select(1) / small_field.grid.integrate(state.select(1))
     intruder = steady_intruder(small_field, ratio, segregation=law, tau=0.01, scheme="exponential_fitting", **FIELD_GRID).density

@@ -60,7 +60,7 @@ def test_a_mixture_solve_runs_on_the_default_threads_and_restores_the_pools(two_
 
     field = popbal.perpetual_avalanche((31, 6))
     # the error estimate's second solve is a nested steady_mixture: it keeps the limit
-    state = steady_mixture(field, [1.0, 2.0], [0.5, 0.5], callback=callback)
+    state = steady_mixture(field, [1.0, 2.0], [0.5, 0.5], callback=callback, resolution="field")
     assert seen and all(set(pools) == {DEFAULT_THREADS} for pools in seen)
     assert set(numba_seen) == {numba_threads}  # numba's own thread count is left alone
     assert set(blas_pools()) == {2}

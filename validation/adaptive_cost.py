@@ -91,7 +91,7 @@ def main() -> None:
     parser.add_argument("--sizes", default="4.9,3.4")
     parser.add_argument("--model", choices=tuple(MODELS), default="specification")
     arguments = parser.parse_args()
-    steady_mixture(popbal.perpetual_avalanche((31, 6)), [1.0, 2.0], [0.5, 0.5], estimate_error=False)  # compile
+    steady_mixture(popbal.perpetual_avalanche((31, 6)), [1.0, 2.0], [0.5, 0.5], estimate_error=False, resolution="field")  # compile
     print(f"{os.cpu_count()} cores, 1-minute load {os.getloadavg()[0]:.2f} at the start")
     for n in (int(v) for v in arguments.classes.split(",") if v):
         print("\n".join(mixture_rows(n)), flush=True)

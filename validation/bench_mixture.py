@@ -90,7 +90,8 @@ def steady_case(n_classes: int, scheme: str = "corrected") -> dict:
 
     ``corrected``: the default call (corrected scheme and its error estimate);
     ``exponential_fitting``: the first-order scheme without an estimate (issue 14's path);
-    ``auto``: the corrected scheme on adapted grids (``resolution="auto"``) with its estimate.
+    ``field``: the corrected scheme and its estimate on the field's own grid (``resolution="field"``, the default
+    before issue 21's adapted grids became it).
     """
     import popbal
     from popbal.mixture import size_classes, steady_mixture
@@ -101,14 +102,14 @@ def steady_case(n_classes: int, scheme: str = "corrected") -> dict:
     inside: list[list[int]] = []
     start, cpu = time.perf_counter(), time.process_time()
     classes = size_classes(lognormal=(1.0, 0.3), n=n_classes)
-    adapted = scheme == "auto"
+    options = {} if scheme == "corrected" else {"resolution": "field"}  # the default call: the library's own resolution
     state = steady_mixture(
         field,
         classes,
-        scheme="corrected" if adapted else scheme,
+        scheme="corrected" if scheme == "field" else scheme,
         estimate_error=scheme != "exponential_fitting",
-        resolution="auto" if adapted else "field",
         callback=lambda progress: inside.append(blas_pools()),
+        **options,
     )
     wall, cpu = time.perf_counter() - start, time.process_time() - cpu
     return {
@@ -130,6 +131,8 @@ def steady_case(n_classes: int, scheme: str = "corrected") -> dict:
         "min": state.min_fraction,
         "timings": state.info["timings"],
         "fine_wall": state.info["wall_time"],
+        "grid": "×".join(map(str, state.field.shape)),
+        "levels": [level["level"] for level in state.info.get("levels", [])],
         "second_wall": state.info["second_solve"]["wall_time"] if "second_solve" in state.info else float("nan"),
         "baseline": baseline,
         "peak": peak_rss_mb(),
@@ -244,7 +247,7 @@ def convergence_report() -> str:
             inventories = exact_column_inventories(field.grid.z_edges, *arguments, **closures)
             state = steady_mixture(
                 field, sizes, inventories / COLUMN_DEPTH, c=COLUMN_C, tau=COLUMN_TAU, diffusion=diffusion,
-                estimate_error=False, **closures,
+                estimate_error=False, resolution="field", **closures,
             )  # fmt: skip
             exact = exact_column_fractions(field.z, *arguments, **closures)
             errors.append(float(np.mean(np.abs(state.phi[0] - exact))))
@@ -266,7 +269,9 @@ def convergence_report() -> str:
         "|---|---|",
     ]
     for ratio in INTRUDER_RATIOS:
-        state = steady_mixture(field, [1.0, ratio], [1.0 - 1e-6, 1e-6], scheme="exponential_fitting", estimate_error=False)
+        state = steady_mixture(
+            field, [1.0, ratio], [1.0 - 1e-6, 1e-6], scheme="exponential_fitting", estimate_error=False, resolution="field"
+        )
         density = state.select(1) / field.grid.integrate(state.select(1))
         intruder = steady_intruder(field, ratio, resolution="field", scheme="exponential_fitting")
         distance = l1_distance(field.grid, density, intruder.density)
@@ -275,18 +280,17 @@ def convergence_report() -> str:
     return "\n".join(lines) + "\n"
 
 
-#: (label, scheme, POPBAL_BLAS_THREADS) of each row: the exponential-fitting fast path, and the default call at
-#: popbal's default thread setting and at one BLAS thread
-#: The row of the corrected scheme on adapted grids.
-AUTO_LABEL = "adapted grids (resolution='auto')"
+#: (label, scheme, POPBAL_BLAS_THREADS) of each row: the exponential-fitting fast path, the default call (adapted
+#: grids, ``resolution="auto"``) at popbal's default thread setting and at one BLAS thread, and the field's own grid
+FIELD_LABEL = "field's own grid (resolution='field')"
 ROWS = (
     ("exponential fitting, no estimate", "exponential_fitting", None),
     ("default call", "corrected", None),
     ("default call, POPBAL_BLAS_THREADS=1", "corrected", "1"),
-    (AUTO_LABEL, "auto", None),
+    (FIELD_LABEL, "field", None),
 )
-#: The adapted-grid row is measured up to this many classes (issue 21: its cost decides whether it becomes the default).
-AUTO_MAX_CLASSES = 64
+#: The field-grid row is measured up to this many classes (the default call keeps that grid where it meets the accuracy).
+FIELD_MAX_CLASSES = 64
 
 
 def growth(counts: list[int], values: list[float]) -> float:
@@ -307,17 +311,19 @@ def scaling_report(class_counts: tuple[int, ...], results: dict[int, dict[str, d
         "time is the cost measure next to wall time). Default field 248 × 50 (12 400 cells), log-normal classes",
         "(median 1, σ = 0.3 of ln s, truncated at ±3σ), default c, τ, closures (fick, harmonic scaling,",
         "`DEFAULT_SEGREGATION`), well-mixed start, each case in a fresh process. The default call is",
-        "`steady_mixture(field, classes)`: the corrected scheme by Newton on the corrected system from a roughly",
-        "converged exponentially fitted start (`validation/results/mixture_solvers.md`), and its error estimate's",
-        "second solve on 124 × 25, started from the answer. Beside it the fast path, exponential fitting alone",
+        "`steady_mixture(field, classes)`: adapted grids (`resolution='auto'`), which first solve the field's own grid",
+        "with the corrected scheme by Newton on the corrected system from a roughly converged exponentially fitted",
+        "start (`validation/results/mixture_solvers.md`) and its error estimate's second solve on 124 × 25, and",
+        "refine only if that estimate misses the accuracy (`grid` and `solves` say what it solved). Beside it the",
+        "same solve held to the field's grid (`resolution='field'`) and the fast path, exponential fitting alone",
         "without an estimate. BLAS threads: popbal's default (`popbal.threads.DEFAULT_THREADS`) or",
         "`POPBAL_BLAS_THREADS=1`; `BLAS pools` lists the thread counts seen inside the solve.",
         "Peak RSS is that of the fresh process.",
         "",
-        "| classes | unknowns | case | BLAS pools | load | wall (s) | CPU (s) | Newton steps (fine) | corrected steps "
-        "| GMRES (fine) | second solve wall (s) | residual | max inventory error | max Σφ error | min φ "
+        "| classes | unknowns | case | grid | solves | BLAS pools | load | wall (s) | CPU (s) | Newton steps (fine) "
+        "| corrected steps | GMRES (fine) | second solve wall (s) | residual | max inventory error | max Σφ error | min φ "
         "| largest estimated class L1 error | peak RSS (MB) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for n in counts:
         for label, _, _ in ROWS:
@@ -327,7 +333,8 @@ def scaling_report(class_counts: tuple[int, ...], results: dict[int, dict[str, d
             second = r.get("second_wall", float("nan"))
             estimated = "" if np.isnan(r["estimated_l1"]) else f"{r['estimated_l1']:.1e}"
             lines.append(
-                f"| {n} | {n * 12400} | {label} | {', '.join(map(str, r['blas_threads']))} | {r['load']:.2f} | {r['wall']:.1f} "
+                f"| {n} | {n * 12400} | {label} | {r.get('grid', '')} | {', '.join(r.get('levels') or ['field'])} "
+                f"| {', '.join(map(str, r['blas_threads']))} | {r['load']:.2f} | {r['wall']:.1f} "
                 f"| {r['cpu']:.1f} | {r['newton']} | {r['picard']} | {r['krylov']} | {'' if np.isnan(second) else f'{second:.1f}'} "
                 f"| {r['residual']:.1e} | {r['inventory']:.1e} | {r['sum']:.1e} | {r['min']:.1e} "
                 f"| {estimated} | {r['peak']:.0f} |"
@@ -391,14 +398,12 @@ def scaling_report(class_counts: tuple[int, ...], results: dict[int, dict[str, d
             + (f"; the exponential-fitting fast path alone costs {fast['cpu']:.1f} s CPU" if fast else "")
             + "."
         )
-    adapted = [n for n in counts if AUTO_LABEL in results[n] and "default call" in results[n]]
-    if adapted:
-        ratios = [(n, results[n][AUTO_LABEL]["cpu"], results[n]["default call"]["cpu"]) for n in adapted]
+    on_field = [n for n in counts if FIELD_LABEL in results[n] and "default call" in results[n]]
+    if on_field:
+        ratios = [(n, results[n]["default call"]["cpu"], results[n][FIELD_LABEL]["cpu"]) for n in on_field]
         verdicts.append(
-            f"* adapted grids (`resolution='auto'`, measured up to {AUTO_MAX_CLASSES} classes): "
-            + "; ".join(
-                f"{n} classes {auto:.1f} s CPU against the default call's {field:.1f} s ({auto / field:.1f}×)" for n, auto, field in ratios
-            )
+            f"* the default call (adapted grids) against the field's own grid (measured up to {FIELD_MAX_CLASSES} classes): "
+            + "; ".join(f"{n} classes {auto:.1f} s CPU against {field:.1f} s ({auto / field:.2f}×)" for n, auto, field in ratios)
             + "."
         )
     missing = [n for n in class_counts if n not in results]
@@ -427,7 +432,7 @@ def run_scaling(class_counts: tuple[int, ...]) -> None:
     for n in class_counts:
         results[n] = {}
         for label, scheme, threads in ROWS:
-            if scheme == "auto" and n > AUTO_MAX_CLASSES:
+            if scheme == "field" and n > FIELD_MAX_CLASSES:
                 continue
             r = run_case(n, scheme=scheme, threads=threads)
             results[n][label] = r

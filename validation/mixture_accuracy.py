@@ -78,7 +78,9 @@ def main() -> None:
         for factor in FACTORS:
             start = time.perf_counter()
             # the finest grid is the reference: its own estimate is made from the ×2 and ×4 maps below
-            states[scheme, factor] = steady_mixture(fields[factor], classes, scheme=scheme, estimate_error=factor < FACTORS[-1])
+            states[scheme, factor] = steady_mixture(
+                fields[factor], classes, scheme=scheme, estimate_error=factor < FACTORS[-1], resolution="field"
+            )
             walls[scheme, factor] = time.perf_counter() - start
             state = states[scheme, factor]
             print(

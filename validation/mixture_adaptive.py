@@ -113,7 +113,7 @@ def dilute_section(cases) -> tuple[list[str], dict]:
     ]
     adapted = {}
     for name, (field, model) in cases.items():
-        solve = functools.partial(steady_mixture, sizes=DILUTE[0], fractions=DILUTE[1], estimate_error=False, **model)
+        solve = functools.partial(steady_mixture, sizes=DILUTE[0], fractions=DILUTE[1], estimate_error=False, resolution="field", **model)
         intruder = timed(popbal.steady_intruder, field, 4.9, **model)
         try:
             on_field = timed(solve, field)
@@ -180,7 +180,7 @@ def reference_section(cases, adapted_dilute) -> tuple[list[str], list[float], di
     for name, (field, model) in cases.items():
         mixtures = [("dilute 4.9", DILUTE)] + [(label, problem) for label, problem, names in MIXTURES if name in names]
         for mixture, (sizes, fractions) in mixtures:
-            solve = functools.partial(steady_mixture, sizes=sizes, fractions=fractions, estimate_error=False, **model)
+            solve = functools.partial(steady_mixture, sizes=sizes, fractions=fractions, estimate_error=False, resolution="field", **model)
             if mixture.startswith("dilute") and name not in adapted_dilute:
                 continue  # its adapted solve failed: section 1 says why
             try:
@@ -233,7 +233,7 @@ def column_section() -> tuple[list[str], Timed]:
     law = UniformShearGravity(B=1.0, tilt=0.0, rate=2e-3)
     model = popbal.SegregationModel(tau=TAU, segregation=law, diffusivity=popbal.KineticStressDiffusivity(size_exponent=0.0))
     column = column_field(lambda z: np.full_like(z, PRESSURE), 20, DEPTH)
-    solve = functools.partial(steady_mixture, sizes=[1.0, 2.0], fractions=[0.7, 0.3], model=model, estimate_error=False)
+    solve = functools.partial(steady_mixture, sizes=[1.0, 2.0], fractions=[0.7, 0.3], model=model, estimate_error=False, resolution="field")
     run = timed(adaptive_steady_mixture, column, solve, accuracy=ACCURACY)
     state = run.value
     grid = state.field.grid

@@ -32,7 +32,7 @@ CASES = {
 def main() -> None:
     field = popbal.default_field()
     for name, (classes, title) in CASES.items():
-        state = steady_mixture(field, classes)
+        state = steady_mixture(field, classes, resolution="field")
         mean = state.mean_size
         depth_profile = np.nanmean(mean, axis=0)
         print(

@@ -51,7 +51,7 @@ def main() -> None:
     load = os.getloadavg()
     for n in CLASS_COUNTS:
         start = time.perf_counter()
-        state = steady_mixture(field, size_classes(sieve=curve, n=n))
+        state = steady_mixture(field, size_classes(sieve=curve, n=n), resolution="field")
         wall = time.perf_counter() - start
         maps[n] = state.size_quantile(0.5)
         rows.append((n, wall, state.iterations, state.residual, float(np.nanmin(maps[n])), float(np.nanmax(maps[n]))))

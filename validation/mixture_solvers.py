@@ -65,7 +65,9 @@ def run(field, classes, iteration, estimate_error: bool, **options) -> dict:
 
     load = os.getloadavg()[0]
     start, cpu = time.perf_counter(), time.process_time()
-    state = steady_mixture(field, classes, iteration=iteration, estimate_error=estimate_error, max_iterations=MAX_ITERATIONS, **options)
+    state = steady_mixture(
+        field, classes, iteration=iteration, estimate_error=estimate_error, max_iterations=MAX_ITERATIONS, resolution="field", **options
+    )
     wall, cpu = time.perf_counter() - start, time.process_time() - cpu
     return {
         "load": load,
@@ -90,7 +92,7 @@ def report() -> str:
     from popbal.mixture.correction import PICARD_TOLERANCE, CorrectedIteration
     from popbal.numerics.accuracy import second_resolution_field
 
-    steady_mixture(popbal.perpetual_avalanche((31, 6)), [1.0, 2.0], [0.5, 0.5])  # compiled kernels loaded
+    steady_mixture(popbal.perpetual_avalanche((31, 6)), [1.0, 2.0], [0.5, 0.5], resolution="field")  # compiled kernels loaded
     start = machine()
     lines = [
         "# Corrected mixture steady state: the iterations side by side",

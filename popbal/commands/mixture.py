@@ -1,10 +1,12 @@
 """``popbal mixture``: steady or transient volume fractions of a polydisperse mixture.
 
 Steady runs print one line per Newton step (step, residual, next pseudo-time
-step, elapsed time). Both kinds of run store their last state in the output
-folder after every Newton step or snapshot (``.popbal-mixture-checkpoint.npz``,
-written atomically, removed when the run finishes); ``--restart`` continues an
-interrupted run from it.
+step, elapsed time). Steady and transient runs refine the field's grid until every class map of
+the steady state meets ``--accuracy`` (``--resolution auto``, the default).
+Runs on the field's own grid (``--resolution field``) store their
+last state in the output folder after every Newton step or snapshot
+(``.popbal-mixture-checkpoint.npz``, written atomically, removed when the run
+finishes); ``--restart`` continues an interrupted run from it.
 """
 
 from __future__ import annotations
@@ -30,8 +32,9 @@ from popbal.io.run_folder import run_folder
 from popbal.mixture.exchange import DIFFUSION_OPTIONS
 from popbal.mixture.newton import NewtonProgress
 from popbal.mixture.size_classes import SizeClasses, size_classes
-from popbal.mixture.steady import steady_mixture
+from popbal.mixture.steady import RESOLUTIONS, steady_mixture
 from popbal.mixture.transient import DEFAULT_TIME_STEP, evolve_mixture
+from popbal.numerics.grid_design import DEFAULT_ACCURACY
 from popbal.operator.schemes import SOLUTION_SCHEMES
 
 #: Name of the checkpoint file in the output folder.
@@ -97,6 +100,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--no-error-estimate", dest="estimate_error", action="store_false",
         help="skip the steady state's error estimate (a second solve on the grid twice as coarse)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--resolution", choices=RESOLUTIONS, default="auto",
+        help="auto: the field's grid, refined until every class map of the steady state meets --accuracy (default); "
+        "field: the field's own grid, restartable (--restart)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--accuracy", type=float, default=DEFAULT_ACCURACY,
+        help="largest estimated relative error of every class map's widths and of the mean-size map with --resolution auto "
+        "(default %(default)s)",
     )  # fmt: skip
     add_field_arguments(parser)
     parser.add_argument("--out", type=Path, default=Path("popbal-mixture"), help="output directory (default %(default)s)")
@@ -167,6 +180,9 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("give either --diffusion common or --diffusivity-exponent, not both")
     exponent = 0.0 if args.diffusion == "common" else args.diffusivity_exponent
     model = model_from_arguments(args, diffusivity=diffusivity_law(args.diffusivity, exponent, args.diffusivity_coefficient))
+    adapted = args.resolution == "auto"
+    if adapted and args.restart:
+        raise InputError("--restart continues a solve on the field's own grid: add --resolution field")
     checkpoint = args.out / CHECKPOINT_NAME
     with run_folder(args.out) as folder:
         field = load_kinematics(args, n_classes=len(classes))
@@ -180,11 +196,13 @@ def run(args: argparse.Namespace) -> int:
             "t_end": args.t_end,
             "restart": args.restart,
             "scheme": args.scheme,
+            "resolution": args.resolution,
+            "accuracy": args.accuracy if adapted else None,
         }
         if args.t_end is None:
             result = steady_mixture(
                 field, classes, model=model, scheme=args.scheme, estimate_error=args.estimate_error, callback=print_newton_step,
-                checkpoint=checkpoint, resume=args.restart,
+                resolution=args.resolution, accuracy=args.accuracy, checkpoint=None if adapted else checkpoint, resume=args.restart,
             )  # fmt: skip
             title = "steady state"
         else:
@@ -197,7 +215,9 @@ def run(args: argparse.Namespace) -> int:
                 model=model,
                 scheme=args.scheme,
                 progress=True,
-                checkpoint=checkpoint,
+                resolution=args.resolution,
+                accuracy=args.accuracy,
+                checkpoint=None if adapted else checkpoint,
                 resume=args.restart,
             )
             configuration["dt"] = args.dt

@@ -109,6 +109,7 @@ def adaptive_steady_mixture(
     accuracy: float = 0.02,
     max_cells: int | None = None,
     class_solve: ClassSolve | None = None,
+    pilot: MixtureState | None = None,
 ) -> MixtureState:
     """Steady mixture refined until every class map's and the mean-size map's estimated errors are below ``accuracy``.
 
@@ -118,7 +119,7 @@ def adaptive_steady_mixture(
         The data kinematics.
     solve : callable
         ``solve(other_field) -> MixtureState``: the problem solved on another field, without its own
-        estimate, e.g. ``functools.partial(steady_mixture, sizes=classes, model=model, estimate_error=False)``.
+        estimate, e.g. ``functools.partial(steady_mixture, sizes=classes, model=model, resolution="field", estimate_error=False)``.
         Its scheme (``info["scheme"]``) sets the Richardson order. If it takes a keyword ``start`` (a
         :class:`~popbal.mixture.results.MixtureState` on another grid), each solve after the pilot starts from
         a solution remapped: the finer member of a pair from the last answer, the coarser from the finer.
@@ -135,6 +136,10 @@ def adaptive_steady_mixture(
         (:func:`popbal.mixture.class_error.class_number_estimates`) and ``info["size_map_error"]`` gets the
         size maps' class part beside their grid part. The number of classes is not refined: its part is reported, not
         held to ``accuracy``.
+    pilot : MixtureState, optional
+        The problem already solved on the field's grid with its pair estimate (``steady_mixture(resolution="field")``,
+        which does so when it misses ``accuracy``): it takes the loose pilot's place, counts as the first pair, and
+        the next grid is designed from it.
 
     Returns
     -------
@@ -154,7 +159,8 @@ def adaptive_steady_mixture(
     --------
     >>> import functools, popbal
     >>> from popbal.mixture import steady_mixture
-    >>> solve = functools.partial(steady_mixture, sizes=[1.0, 2.0], fractions=[0.5, 0.5], tau=0.02, estimate_error=False)
+    >>> solve = functools.partial(steady_mixture, sizes=[1.0, 2.0], fractions=[0.5, 0.5], tau=0.02, estimate_error=False,
+    ...                          resolution="field")
     >>> state = adaptive_steady_mixture(popbal.perpetual_avalanche((31, 6)), solve)
     >>> max(e.relative_width for e in state.estimates) <= 0.02 and state.info["size_map_estimate"]["relative"] <= 0.02
     True
@@ -162,7 +168,8 @@ def adaptive_steady_mixture(
     start = time.perf_counter()
     field = require_field(field)
     accuracy = require_positive("accuracy", accuracy)
-    pilot = _solved(solve, field, **PILOT_TOLERANCES)
+    first = pilot
+    pilot = _solved(solve, field, **PILOT_TOLERANCES) if first is None else first
     n_classes = pilot.phi.shape[-1]
     order = solution_scheme(pilot.info["scheme"]).order
     memory = MEMORY_SHARE * available_memory()
@@ -172,13 +179,20 @@ def adaptive_steady_mixture(
 
     cap = min(MAX_CELLS, MAX_CLASS_CELLS // n_classes) if max_cells is None else int(max_cells)
     budget = cell_budget(cap, memory, need)
-    levels = [_level(pilot, "pilot")]
-    stretch = design_stretch(accuracy, order)
-    x_edges, z_edges = _designed_edges(field.grid, pilot, stretch)
     coarse: MixtureState | None = None
     previous = pilot
     history: list[float] = []
     solved_cells = 0  # cells of the last finer member solved
+    stretch = design_stretch(accuracy, order)
+    if first is None:
+        levels = [_level(pilot, "pilot")]
+        x_edges, z_edges = _designed_edges(field.grid, pilot, stretch)
+    else:  # the field's grid and its pair missed the accuracy: the next grid as after any pair
+        size_map = _harmonic_estimate(first)
+        levels = [_level(first, "field", first.estimates, size_map)]
+        history.append(worst_error(first, first.estimates, size_map))
+        solved_cells, stretch = int(np.prod(first.field.shape)), 1.0
+        x_edges, z_edges, coarse = _next_pair(field, first, first.field.grid.x_edges, first.field.grid.z_edges)
     while True:
         cells = (x_edges.size - 1) * (z_edges.size - 1)
         require_memory(cells, need(cells), MEMORY_SHARE * available_memory(), accuracy, f"mixture solve of {n_classes} classes")
@@ -215,26 +229,57 @@ def adaptive_steady_mixture(
         estimates = class_pair_estimates(fine, coarse, order)
         size_map = size_map_estimate(fine, coarse, order)
         levels[fine_level] = _level(fine, "fine", estimates, size_map)
-        moments = [density_moments(fine.field.grid, class_density(fine, k)) for k in range(n_classes)]
-        if size_map.relative <= accuracy and all(within(e, m, accuracy) for e, m in zip(estimates, moments, strict=True)):
+        if accuracy_met(fine, estimates, size_map, accuracy):
             errors, cost = _size_map_errors(fine, coarse, order, class_solve)
             return _answer(
                 fine, field, estimates, size_map, levels, time.perf_counter() - start, {"size_map_error": errors, "class_solves": cost}
             )
-        history.append(max([size_map.relative] + [badness(e, m) for e, m in zip(estimates, moments, strict=True)]))
+        history.append(worst_error(fine, estimates, size_map))
         if len(history) > 1 and history[-1] > STALL_FRACTION * history[-2]:
             estimates_text = ", ".join(f"{b:.2g}" for b in history)
             why = f"refining stopped reducing the error (estimates {estimates_text} on grids up to {cells} cells)"
             raise _not_reached(accuracy, min(history), why, budget, cap, memory, n_classes)
-        # redesign from the better solution (unstretched); if that asks for little more, refine everywhere by 2
         stretch = 1.0
-        redesigned = _designed_edges(field.grid, fine)
-        if (redesigned[0].size - 1) * (redesigned[1].size - 1) > REDESIGN_GROWTH * fine.field.grid.mask.size:
-            x_edges, z_edges = redesigned
-            coarse = None
-        else:
-            coarse = fine
-            x_edges, z_edges = (e if e.size == 2 else midpoints_added(e) for e in (x_edges, z_edges))
+        x_edges, z_edges, coarse = _next_pair(field, fine, x_edges, z_edges)
+
+
+def _next_pair(
+    field: KinematicField, fine: MixtureState, x_edges: np.ndarray, z_edges: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, MixtureState | None]:
+    """The finer grid of the next pair after ``fine`` (on ``x_edges``, ``z_edges``) missed the accuracy, and its coarser
+    member if already solved: a redesign from ``fine`` (unstretched), or, if that asks for little more, every cell split
+    in two, with ``fine`` as the coarser member."""
+    redesigned = _designed_edges(field.grid, fine)
+    if (redesigned[0].size - 1) * (redesigned[1].size - 1) > REDESIGN_GROWTH * fine.field.grid.mask.size:
+        return redesigned[0], redesigned[1], None
+    x_edges, z_edges = (e if e.size == 2 else midpoints_added(e) for e in (x_edges, z_edges))
+    return x_edges, z_edges, fine
+
+
+def accuracy_met(state: MixtureComposition, estimates: list[ErrorEstimate], size_map: SizeMapEstimate, accuracy: float) -> bool:
+    """Whether every class map's width and centroid errors (relative to its widths) and the mean-size map's relative
+    error are at most ``accuracy``: what :func:`adaptive_steady_mixture` accepts."""
+    grid = state.field.grid
+    moments = [density_moments(grid, class_density(state, k)) for k in range(state.phi.shape[-1])]
+    return size_map.relative <= accuracy and all(within(e, m, accuracy) for e, m in zip(estimates, moments, strict=True))
+
+
+def worst_error(state: MixtureComposition, estimates: list[ErrorEstimate], size_map: SizeMapEstimate) -> float:
+    """The largest of the errors :func:`accuracy_met` bounds (dimensionless)."""
+    grid = state.field.grid
+    moments = [density_moments(grid, class_density(state, k)) for k in range(state.phi.shape[-1])]
+    return float(max([size_map.relative] + [badness(e, m) for e, m in zip(estimates, moments, strict=True)]))
+
+
+def field_grid_answer(state: MixtureState, size_map: SizeMapEstimate) -> dict[str, Any]:
+    """The info entries of a ``resolution="auto"`` answer that the field's grid already gave: no refinement needed."""
+    level = _level(state, "field", state.estimates, size_map)
+    return {"resolution": "auto", "data_shape": list(state.field.shape), "size_map_estimate": size_map.as_dict(), "levels": [level]}
+
+
+def _harmonic_estimate(state: MixtureState) -> SizeMapEstimate:
+    """The harmonic-mean-size map's grid estimate that ``steady_mixture`` stored in ``state.info``."""
+    return SizeMapEstimate(**state.info["size_map_error"]["harmonic_mean_size"]["grid"])
 
 
 def _solved(solve: FieldSolve, field: KinematicField, **options: Any) -> MixtureState:

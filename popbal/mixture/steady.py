@@ -14,7 +14,7 @@ from popbal.errors import InputError
 from popbal.fields.kinematic import KinematicField, require_field
 from popbal.fields.remap import remap_density
 from popbal.mixture.accuracy import SIZE_MAPS, mixture_error_estimates, size_map_estimate
-from popbal.mixture.adaptive import adaptive_steady_mixture
+from popbal.mixture.adaptive import accuracy_met, adaptive_steady_mixture, field_grid_answer
 from popbal.mixture.arguments import mixture_problem, model_of_call
 from popbal.mixture.checkpoint import problem_description, read_checkpoint, write_checkpoint
 from popbal.mixture.class_error import class_number_estimates, size_map_errors
@@ -60,7 +60,7 @@ def steady_mixture(
     segregation: SegregationClosure | None = None,
     model: SegregationModel | None = None,
     scheme: str | SolutionScheme = "corrected",
-    resolution: str = "field",
+    resolution: str = "auto",
     accuracy: float = DEFAULT_ACCURACY,
     estimate_error: bool = True,
     estimate_class_error: bool = True,
@@ -86,6 +86,7 @@ def steady_mixture(
     (:mod:`popbal.mixture.correction`). A second solve on the grid twice as
     coarse, started from this answer, gives each class's error estimate
     (:mod:`popbal.mixture.accuracy`; its cost is in ``info["second_solve"]``).
+    By default (``resolution="auto"``) a field grid too coarse for ``accuracy`` is refined until it is not.
 
     Parameters
     ----------
@@ -109,19 +110,22 @@ def steady_mixture(
         Face scheme: the capped central correction of exponential fitting (second
         order, non-negative; default) or exponential fitting alone (first order at
         high cell Péclet number, one Newton solve).
-    resolution : {"field", "auto"}
-        ``"field"`` (default) solves on the field's own grid. ``"auto"`` solves on grids
-        refined where any class's map or the mean-size map varies fast, with the
-        kinematics rebuilt there, until every class's and the mean-size map's estimated
-        error is below ``accuracy`` (:mod:`popbal.mixture.adaptive`); it takes no
-        checkpoint.
+    resolution : {"auto", "field"}
+        ``"auto"`` (default) solves on the field's own grid with the pair estimate below and returns that
+        answer if every class's width and centroid errors and the mean-size map's error are within ``accuracy``
+        (``info["levels"]`` holds it alone); otherwise it refines from it, on grids refined where any class's map
+        or the mean-size map varies fast, with the kinematics rebuilt there, until they are
+        (:mod:`popbal.mixture.adaptive`), and the answer is on the finer grid of the last pair (``.field``).
+        It takes no checkpoint and no start. ``"field"`` solves on the field's own grid whatever its error.
     accuracy : float
-        Error target of ``resolution="auto"`` (dimensionless, relative); unused on the field's grid.
+        Error target of ``resolution="auto"`` (dimensionless, relative); unused with ``"field"``.
     estimate_error : bool
         Estimate each class map's error from a second solve on the grid twice as
         coarse (about a quarter of the cost; on masked fields, twice as fine), and the
         size maps' errors (harmonic mean size and d50) in named parts, ``info["size_map_error"]``:
         ``grid`` (from the same pair), ``classes`` (from the number of classes) and ``total``.
+        ``resolution="auto"`` always makes the pair's estimate (it decides the refinement); there
+        ``estimate_error=False`` leaves out only the class-count part.
     estimate_class_error : bool
         With ``estimate_error``, estimate the size maps' error from the number of classes:
         the same problem with N/2 and N/4 classes (neighbouring bins merged,
@@ -188,34 +192,29 @@ def steady_mixture(
     params = model_of_call(model, c=c, tau=tau, diffusion=diffusion, closure=closure, scaling=scaling, segregation=segregation)
     if resolution not in RESOLUTIONS:
         raise InputError(f"resolution must be one of {RESOLUTIONS}, got {resolution!r}")
-    if resolution == "auto":
+    auto = resolution == "auto"
+    if auto:
         if checkpoint is not None:
-            raise InputError("resolution='auto' takes no checkpoint: it solves several grids; use resolution='field'")
+            raise InputError("resolution='auto' takes no checkpoint: it may solve several grids; use resolution='field'")
         if start is not None:
             raise InputError("resolution='auto' takes no start: it starts each of its grids from the last; use resolution='field'")
         if fractions is not None and np.ndim(fractions) == 3:
             raise InputError("resolution='auto' starts well mixed: pass bed-wide fractions of shape (N,), not a field of them")
 
-        def on(other: KinematicField, classes: SizeClasses | None = None, **options) -> MixtureState:
-            options = {"picard_tolerance": picard_tolerance, "residual_tolerance": residual_tolerance, **options}
-            return steady_mixture(
-                other,
-                sizes if classes is None else classes,
-                fractions if classes is None else None,
-                model=params,
-                scheme=scheme,
-                estimate_error=False,
-                iteration=iteration,
-                max_iterations=max_iterations,
-                initial_step=initial_step,
-                **options,
-            )
+    def on(other: KinematicField, classes: SizeClasses | None = None, **options) -> MixtureState:
+        """The problem on another grid, without its own estimate (a refinement of ``resolution="auto"``)."""
+        options = {"picard_tolerance": picard_tolerance, "residual_tolerance": residual_tolerance, **options}
+        return steady_mixture(
+            other, sizes if classes is None else classes, fractions if classes is None else None, model=params, scheme=scheme,
+            resolution="field", estimate_error=False, iteration=iteration, max_iterations=max_iterations,
+            initial_step=initial_step, **options,
+        )  # fmt: skip
 
-        return adaptive_steady_mixture(field, on, accuracy=accuracy, class_solve=on if estimate_error and estimate_class_error else None)
     geometry, classes, phi, newton = mixture_problem(field, sizes, fractions, params)
     corrected = isinstance(scheme, CorrectedScheme)
     options = dict(picard_tolerance=picard_tolerance, iteration=iteration, residual_tolerance=residual_tolerance, initial_step=initial_step)
-    other, which = second_resolution_field(field) if estimate_error else (None, None)
+    # resolution="auto" starts from the field's grid with its estimate, and refines only if that misses the accuracy
+    other, which = second_resolution_field(field) if estimate_error or auto else (None, None)
     warm_start, start, coarse = start, None, None  # (a MixtureState is always truthy)
     if warm_start is not None:
         if warm_start.phi.shape[-1] != len(classes):
@@ -245,7 +244,7 @@ def steady_mixture(
         corrected_start=start is not None, max_iterations=max_iterations, progress=progress, callback=observe,
         extra={"resumed_from_step": resumed_from}, **{**options, "initial_step": initial_step},
     )  # fmt: skip
-    if estimate_error:
+    if estimate_error or auto:
         # the grid twice as coarse starts from this answer's cell averages (half the cost of a start from well mixed);
         # a refined masked bed from well mixed (this answer, prolonged, makes a rough start that costs more)
         start = prolonged(state, other) if which == "fine" else None
@@ -256,8 +255,12 @@ def steady_mixture(
         state.info.extra["second_solve"] = {key: second.info[key] for key in keys if key in second.info}
         fine, coarse = (state, second) if which == "fine" else (second, state)
         grid_parts = {q: size_map_estimate(fine, coarse, scheme.order, quantity=q, of=which) for q in SIZE_MAPS}
+        if auto and not accuracy_met(state, state.estimates, grid_parts["harmonic_mean_size"], accuracy):
+            state.info.extra["size_map_error"] = size_map_errors(grid_parts, {}, {"not_estimated": "refined further"})
+            class_solve = on if estimate_error and estimate_class_error else None
+            return adaptive_steady_mixture(field, on, accuracy=accuracy, class_solve=class_solve, pilot=state)
         class_parts, cost = {}, {"not_estimated": "estimate_class_error=False"}
-        if estimate_class_error:
+        if estimate_error and estimate_class_error:
             class_parts, cost = class_number_estimates(
                 coarse,
                 lambda merged, begin: _second_solve(coarse.field, merged, params, scheme, max_iterations, options, begin),
@@ -265,6 +268,8 @@ def steady_mixture(
             )
         state.info.extra["size_map_error"] = size_map_errors(grid_parts, class_parts, cost)
         state.info.extra["class_solves"] = cost
+        if auto:
+            state.info.extra.update(field_grid_answer(state, grid_parts["harmonic_mean_size"]))
     return state
 
 

@@ -111,7 +111,7 @@ def evolve_mixture(
     segregation: SegregationClosure | None = None,
     model: SegregationModel | None = None,
     scheme: str | SolutionScheme = "corrected",
-    resolution: str = "field",
+    resolution: str = "auto",
     accuracy: float = DEFAULT_ACCURACY,
     estimate_error: bool = True,
     n_snapshots: int = 11,
@@ -152,15 +152,16 @@ def evolve_mixture(
         Step, s; shortened so that a whole number of steps reaches ``t_end``.
     c, tau, diffusion, closure, scaling, segregation, model, scheme
         As in :func:`popbal.steady_mixture`.
-    resolution : {"field", "auto"}
-        ``"field"`` (default) runs on the field's own grid. ``"auto"`` runs on the grid of the
-        same problem's steady state at ``accuracy`` (:func:`popbal.steady_mixture` with
-        ``resolution="auto"``: the state a long run ends in), refined further where a given
+    resolution : {"auto", "field"}
+        ``"auto"`` (default) runs on the grid of the same problem's steady state at ``accuracy``
+        (:func:`popbal.steady_mixture` with ``resolution="auto"``: the state a long run ends in; the
+        field's own grid where that meets the accuracy), refined further where a given
         initial state needs it (:func:`popbal.mixture.adaptive.transient_edges`), with the
         kinematics rebuilt there; an initial state is remapped onto it conservatively. The
         result is on that grid (``.field``), and ``info`` holds ``resolution``, ``data_shape``
         and ``design`` (the steady solve's grid, estimates and wall time). It takes no checkpoint.
         Intermediate states are not designed for: the estimate is that of the state at ``t_end``.
+        ``"field"`` runs on the field's own grid, and can be checkpointed.
     accuracy : float
         Error target of the steady design of ``resolution="auto"`` (dimensionless, relative).
     estimate_error : bool
@@ -268,6 +269,7 @@ def evolve_mixture(
             )
             run = evolve_mixture(
                 other, classes.sizes, start, t_end, dt=dt, model=params, scheme=scheme, estimate_error=False, n_snapshots=2,
+                resolution="field",
             )  # fmt: skip
             return run.at(-1)
 
@@ -299,7 +301,7 @@ def _adapted_evolution(
     )  # fmt: skip
     x_edges, z_edges = transient_edges(field, steady, initial)
     adapted = steady.field if initial is None else reconstructed_field(field, x_edges, z_edges)
-    options = dict(dt=dt, model=model, scheme=scheme, estimate_error=False)
+    options = dict(dt=dt, model=model, scheme=scheme, estimate_error=False, resolution="field")
 
     def run(on: KinematicField, snapshots: int) -> MixtureEvolution:
         if initial is None:  # well mixed on any grid: the classes keep their bin edges

@@ -249,7 +249,9 @@ def evolve(field: popbal.KinematicField, model: popbal.SegregationModel, duratio
         if end <= start:
             continue
         n = max(int(round((end - start) / every)), 1) + 1
-        run = popbal.evolve_mixture(field, [1.0, 2.0], state, end - start, dt=dt, model=model, n_snapshots=n, estimate_error=False)
+        run = popbal.evolve_mixture(
+            field, [1.0, 2.0], state, end - start, dt=dt, model=model, n_snapshots=n, estimate_error=False, resolution="field"
+        )
         times += list(start + run.times[1:])
         phis += list(run.snapshots[1:, 0, :, 1])
         state, start = run.snapshots[-1], end
@@ -286,7 +288,7 @@ def solve(law: str, theta: tuple[float, ...], dem: dict, field: popbal.Kinematic
         history, steady = np.full((times.size, widths.size), 0.5), np.full(widths.size, 0.5)
     else:
         times, history = evolve(field, model, dem["duration"])
-        steady = popbal.steady_mixture(field, [1.0, 2.0], [0.5, 0.5], model=model, estimate_error=False).phi[0, :, 1]
+        steady = popbal.steady_mixture(field, [1.0, 2.0], [0.5, 0.5], model=model, estimate_error=False, resolution="field").phi[0, :, 1]
     delta, _ = centroids(history, solid, centres, dem["gap"])
     steady_delta, steady_centroid = (float(v[0]) for v in centroids(steady[None, :], solid, centres, dem["gap"]))
     windows = [history[(times > w["from"]) & (times <= w["to"])].mean(axis=0) for w in dem["windows"]]
