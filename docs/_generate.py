@@ -150,6 +150,8 @@ VALIDATION = {
         ("mixture_convergence", ["mixture_bidisperse_classes.png"]),
         ("mixture_quantiles", ["mixture_quantiles_d50.png"]),
         ("bench_mixture", ["mixture_lognormal_mean_size.png"]),
+        ("mixture_default", []),
+        ("mixture_adaptive", []),
     ],
     "The segregation laws out of sample": [
         ("closure_out_of_sample", []),
