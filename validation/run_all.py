@@ -124,6 +124,7 @@ CAMPAIGN_RUNS = {
     "c_seed2": "140 min wall over two calls beside other runs",
     "f_seed1": "64 min wall beside another run",
     "d_seed2": "60 min wall beside another run",
+    "d_seed3": "98 min wall over two calls beside other runs",
 }
 #: The finished mixture runs of the campaign (geometry e): flow seconds and measured wall times.
 MIXTURE_RUNS = {"e_seed1": ("240", "48 min wall on a loaded machine"), "e_seed3": ("240", "39 min wall beside another run")}
