@@ -16,9 +16,9 @@ The mixture counterpart of :mod:`popbal.solvers.adaptive`, from the same grid-de
 3. **Two resolutions.** The designed grid and the grid of every other edge are solved; the finer is the
    answer and the pair gives each class map's Richardson estimate
    (:func:`popbal.mixture.accuracy.class_pair_estimates`, order 2 for the corrected scheme) and the
-   mean-size map's (:func:`popbal.mixture.accuracy.size_map_estimate`). The finer is solved first, its
-   exponentially fitted solve started from the last answer remapped (the pilot's, or the last pair's finer),
-   then the coarser, from the finer's cell averages (a solve that takes no ``start`` solves each from well mixed).
+   mean-size map's (:func:`popbal.mixture.accuracy.size_map_estimate`). The finer is solved first, from
+   well mixed, then the coarser, from the finer's cell averages (a solve that takes no ``start`` solves it from
+   well mixed too).
 4. **Refinement.** Until every class's width and centroid errors (relative to its widths) and the map's
    relative error are at most ``accuracy``, the pair is redesigned from the finer solution, or, when that
    asks for little more, every cell is split in two.
@@ -121,8 +121,8 @@ def adaptive_steady_mixture(
         ``solve(other_field) -> MixtureState``: the problem solved on another field, without its own
         estimate, e.g. ``functools.partial(steady_mixture, sizes=classes, model=model, resolution="field", estimate_error=False)``.
         Its scheme (``info["scheme"]``) sets the Richardson order. If it takes a keyword ``start`` (a
-        :class:`~popbal.mixture.results.MixtureState` on another grid), each solve after the pilot starts from
-        a solution remapped: the finer member of a pair from the last answer, the coarser from the finer.
+        :class:`~popbal.mixture.results.MixtureState` on another grid), the coarser member of each pair starts
+        from the finer's cell averages.
     accuracy : float
         Largest accepted estimated relative error of each class map's standard deviations (and of its
         centroid, relative to its standard deviations) and of the harmonic-mean-size map (relative to the
@@ -213,12 +213,14 @@ def adaptive_steady_mixture(
                     n_classes,
                 )  # fmt: skip
             raise _not_reached(accuracy, reachable, f"the next grid has {cells} cells", budget, cap, memory, n_classes)
-        # the finer member from the last answer, the coarser from the finer's cell averages
+        # the finer member, then the coarser from the finer's cell averages
         fine_field = reconstructed_field(field, x_edges, z_edges)
-        # a start on the same grid is no help: a loose pilot's state makes the corrected Newton steps crawl
-        # (16 classes on the default field: 26 Newton steps and 14.8 s from the pilot, against 16 and 7.2 s well mixed)
-        same_grid = np.array_equal(previous.field.grid.x_edges, x_edges) and np.array_equal(previous.field.grid.z_edges, z_edges)
-        fine = _solved(solve, fine_field) if same_grid else _solved(solve, fine_field, start=previous)
+        # from well mixed: a start from another grid's answer can make the corrected iteration crawl, its steps
+        # shortened by positivity (s = 4.9 at 1e-6 on the default field's 248 × 110: 7.8 s, 12 Newton and 490 GMRES
+        # iterations from the 248 × 50 answer, against 1.7 s, 7 and 36 from well mixed; on the specification model's
+        # 255 × 144 15.8 s and 44 corrected steps against 11.6 s and 9; 4 and 16 log-normal classes on refined
+        # 62 × 12 and 124 × 25 fields lose 6–14 % this way)
+        fine = _solved(solve, fine_field)
         solved_cells = cells
         levels.append(_level(fine, "fine"))
         fine_level = len(levels) - 1
