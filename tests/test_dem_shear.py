@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from popbal.dem.shear import CONTROLLED, COUETTE, KOLMOGOROV, ShearCell, drive_commands, initial_grains, setup_commands
+from popbal.dem.shear import CONTROLLED, COUETTE, KOLMOGOROV, ShearCell, drive_commands, initial_grains, lid_settle, setup_commands
 from popbal.dem.shear_run import read_state, run_shear
 from popbal.dem.shear_sampling import contact_stress_profile, psi6, velocity_profile
 
@@ -174,3 +174,20 @@ def test_controlled_flow_has_a_uniform_shear_rate_while_the_kinetic_stress_varie
     assert 0.7 * imposed < shear.mean() < 1.1 * imposed  # measured 0.98
     K_zz = np.nanmean(data["bin_kinetic_stress"][late][:, bins, 2], axis=0)[2:-2]
     assert np.corrcoef(K_zz, z[2:-2])[0, 1] > 0.7 and K_zz.max() > 1.2 * K_zz.min()  # measured +0.86, 1.56×
+
+
+def test_a_settling_drag_lands_the_top_wall_at_its_speed_and_is_recorded(tmp_path):
+    """Without the drag the top wall falls onto the loose bed at several m/s (campaign.md, "The lid's first impact");
+    with ``lid_landing_speed`` it falls at about that speed until it lands, and the run then flows as before."""
+    cell = ShearCell(geometry=COUETTE, length=12 * D, height=8 * D, speed=0.5, pressure=2.0)
+    speeds = {}
+    for landing in (None, 0.3):
+        directory = tmp_path / f"landing_{landing}"
+        data = np.load(fresh_run(cell, 0.4, directory, sample_interval=0.01, checkpoint_interval=0.4, lid_landing_speed=landing))
+        speeds[landing] = float(np.max(-np.diff(data["gap"]) / np.diff(data["times"])))
+        assert np.all((data["gap"][-5:] > 5 * D) & (data["gap"][-5:] < 10 * D))  # settled on the layer either way
+        assert read_state(directory).get("lid_landing_speed") == landing
+    # frames 10 ms apart average the speed over a frame: the drag holds it near 0.3 m/s, the free fall far above
+    assert speeds[0.3] < 0.35 < 0.6 < speeds[None]
+    with pytest.raises(Exception, match="no top wall"):
+        lid_settle(ShearCell(geometry=KOLMOGOROV), 0.3)

@@ -610,6 +610,44 @@ def wall_commands(cell: ShearCell, fresh: bool) -> list[str]:
     ]
 
 
+def lid_settle(cell: ShearCell, landing_speed: float) -> tuple[list[str], float]:
+    """Commands that slow a new walled run's top wall while it falls onto the loose bed, and for how long.
+
+    The top wall starts above the loose initial lattice (:func:`initial_grains`) and falls under its load
+    (``fix aveforce``, F = pressure × length / disks per disk) with nothing to slow it: in the bidisperse cell it
+    struck the bed at 4.6–4.8 m/s and pushed a grain through the bottom wall (``validation/dem/lid_impact.py``).
+    A viscous drag γ v on each of its disks, γ = F / ``landing_speed``, caps its speed near ``landing_speed``;
+    it is removed (``unfix lid_settle``) after twice the time the wall needs to fall from its start to the
+    nominal gap at that speed.
+
+    Parameters
+    ----------
+    cell : ShearCell
+        A walled cell (:data:`COUETTE` or :data:`CONTROLLED`).
+    landing_speed : float
+        Terminal speed of the falling wall, m/s (> 0).
+
+    Returns
+    -------
+    commands : list of str
+        ``fix lid_settle wall_top viscous γ``.
+    duration : float
+        Flow time after which the drag is removed, s.
+
+    >>> cell = ShearCell(geometry=COUETTE, length=12 * 6.6e-3, height=8 * 6.6e-3, pressure=2.0)
+    >>> commands, duration = lid_settle(cell, 0.5)
+    >>> commands[0].split()[:4], round(duration, 2)
+    (['fix', 'lid_settle', 'wall_top', 'viscous'], 0.16)
+    """
+    if not cell.has_top_wall:
+        raise InputError(f"the {cell.geometry} cell has no top wall to slow")
+    landing_speed = require_positive("landing_speed", landing_speed)
+    load = cell.pressure * cell.length / cell.n_wall
+    grains = initial_grains(cell)
+    fall = float(grains["y"][grains["kind"] == WALL_TOP].max()) - (cell.z_offset + cell.height)
+    return [f"fix lid_settle wall_top viscous {load / landing_speed:.10g}"], 2.0 * max(fall, 0.0) / landing_speed
+
+
 def chute_commands(cell: ShearCell) -> list[str]:
     """Commands of the chute's gravity, tilted by θ: (g sin θ, −g cos θ) in (x, z).
 

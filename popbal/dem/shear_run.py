@@ -44,6 +44,7 @@ from popbal.dem.shear import (
     compression_commands,
     data_file,
     drive_commands,
+    lid_settle,
     setup_commands,
     stress_commands,
 )
@@ -156,6 +157,7 @@ def run_shear(
     checkpoint_interval: float = 10.0,
     report: Callable[[dict[str, float]], None] | None = None,
     command: str = "",
+    lid_landing_speed: float | None = None,
 ) -> Path:
     """Run (or continue) ``cell`` in ``directory`` up to ``duration`` seconds of flow; return the results' path.
 
@@ -177,6 +179,10 @@ def run_shear(
         invocation) and ``atom_steps_per_second``.
     command : str
         Command line recorded in the provenance.
+    lid_landing_speed : float, optional
+        A new walled run's top wall falls onto the loose bed at about this speed, m/s, slowed by a drag that is
+        removed once it has landed (:func:`popbal.dem.shear.lid_settle`); recorded in ``state.json``. Unset, it
+        falls under its load alone, as the campaign's first runs did. A continued run ignores it.
 
     Raises
     ------
@@ -205,6 +211,8 @@ def run_shear(
         if int(stale.stem.split("_")[1]) > step:
             stale.unlink()
     fresh = state is None
+    settle, settle_steps = ([], 0) if lid_landing_speed is None or not fresh else _settle(cell, lid_landing_speed)
+    landing = state.get("lid_landing_speed") if state else lid_landing_speed
 
     def write(workdir: Path) -> None:
         source = f"read_data {SHEAR_DATA}" if fresh else f"read_restart {state['restart']}"
@@ -212,6 +220,7 @@ def run_shear(
             write_text_atomic(workdir / SHEAR_DATA, data_file(cell))
         deck = setup_commands(cell, source) + stress_commands(per_sample)
         deck += compression_commands(cell) if cell.gravity_free and fresh else drive_commands(cell, fresh)
+        deck += settle
         write_text_atomic(workdir / SHEAR_INPUT, "# popbal DEM shear cell, written by popbal.dem.shear_run\n" + "\n".join(deck) + "\n")
 
     start, start_step = time.perf_counter(), step
@@ -229,6 +238,9 @@ def run_shear(
             advance(lmp, per_sample, 0 if first else step, n_atoms, cell.timestep, bar)
             first = False
             step += per_sample
+            if settle and step >= settle_steps:
+                lmp.command("unfix lid_settle")
+                settle, first = [], True  # a changed fix list needs the run's setup again
             frames.append(snapshot(lmp, cell))
             if (step % per_checkpoint == 0 and step >= compression) or step >= target:
                 _save_npz(directory / f"frames_{step - per_sample * (len(frames) - 1):012d}.npz", _stack(frames, cell.is_mixture))
@@ -248,6 +260,7 @@ def run_shear(
                     "segments": [*previous, {"from_step": start_step, "to_step": step, "wall": wall}],
                     "z_edges": cell.z_edges.tolist(),
                     "command": command,
+                    **({"lid_landing_speed": landing} if landing is not None else {}),
                 }
                 write_text_atomic(directory / STATE, json.dumps(state, indent=1) + "\n")
                 for old in sorted(directory.glob("restart.*"), key=lambda p: int(p.suffix[1:]))[:-2]:
@@ -263,6 +276,12 @@ def run_shear(
                         }
                     )
     return directory / RESULTS
+
+
+def _settle(cell: ShearCell, landing_speed: float) -> tuple[list[str], int]:
+    """The top wall's settling drag (:func:`popbal.dem.shear.lid_settle`) and the step after which it is removed."""
+    commands, duration = lid_settle(cell, landing_speed)
+    return commands, math.ceil(duration / cell.timestep)
 
 
 def _plain(record: dict[str, Any]) -> dict[str, Any]:

@@ -95,6 +95,11 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--name", default=None, help="run folder name (default GEOMETRY_seedN)")
     parser.add_argument("--sample-interval", type=float, default=0.04, help="s")
     parser.add_argument("--checkpoint-interval", type=float, default=10.0, help="s")
+    parser.add_argument(
+        "--lid-landing-speed", type=float, default=None,
+        help="a new walled run's top wall falls onto the bed at about this speed, m/s (default: under its load alone, "
+        "as the first runs did; campaign.md, 'The lid's first impact')",
+    )  # fmt: skip
     args = parser.parse_args(argv)
     cell = campaign_cell(args.geometry, args.seed, args.intruders)
     name = args.name or f"{args.geometry}_seed{args.seed}"
@@ -123,6 +128,7 @@ def main(argv: list[str] | None = None) -> None:
         sample_interval=args.sample_interval,
         checkpoint_interval=args.checkpoint_interval,
         report=report,
+        lid_landing_speed=args.lid_landing_speed,
         command=command,
     )
     print(f"{name}: done, {path} ({time.perf_counter() - start:.0f} s wall in this call)", flush=True)

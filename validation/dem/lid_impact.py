@@ -11,7 +11,11 @@ which ended e_seed2 at 0.12–0.16 s). The replay is not the run's segmentation 
 so it need not lose the same grain at the same step. It needs the deck a run wrote at its start: a run
 continued from a checkpoint has a deck that reads its restart file instead.
 
-Run: ``python validation/dem/lid_impact.py e_seed2`` (seconds).
+``--landing-speed V`` replays the same deck with the settling drag a new run gets from
+``run_shear(lid_landing_speed=V)`` (:func:`popbal.dem.shear.lid_settle`), removed at the same step.
+
+Run: ``python validation/dem/lid_impact.py e_seed2`` (seconds), ``python validation/dem/lid_impact.py e_seed3
+--landing-speed 0.5 --steps 60000 --every 2000`` (about a minute).
 """
 
 from __future__ import annotations
@@ -22,8 +26,10 @@ import time
 from pathlib import Path
 
 import numpy as np
+from campaign import campaign_cell
 
 from popbal.dem.run import load_lammps
+from popbal.dem.shear import lid_settle
 
 RUNS = Path(__file__).resolve().parent / "runs" / "campaign"
 #: Deck commands that write files or advance time: left out of the replay.
@@ -35,6 +41,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("run", help="a walled campaign run, e.g. e_seed2")
     parser.add_argument("--steps", type=int, default=4000, help="time steps to replay")
     parser.add_argument("--every", type=int, default=100, help="steps between reports")
+    parser.add_argument("--landing-speed", type=float, default=None, help="replay with the settling drag of this speed, m/s")
     args = parser.parse_args(argv)
     directory = RUNS / args.run
     deck = (directory / "shear.in").read_text(encoding="utf-8").splitlines()
@@ -48,6 +55,15 @@ def main(argv: list[str] | None = None) -> None:
             if line.strip() and not line.strip().startswith(SKIPPED):
                 lmp.command(line)
     lmp.command("thermo_modify lost warn")
+    settle_steps = None
+    if args.landing_speed is not None:
+        geometry, seed = args.run.split("_seed")
+        cell = campaign_cell(geometry, int(seed))
+        commands, duration = lid_settle(cell, args.landing_speed)
+        for line in commands:
+            lmp.command(line)
+        settle_steps = int(np.ceil(duration / cell.timestep))
+        print(f"settling drag {commands[0].split()[-1]} N s/m per disk, removed after {duration:.2f} s ({settle_steps} steps)")
     lmp.command("variable lid_y equal xcm(wall_top,y)")
     lmp.command("variable lid_v equal vcm(wall_top,y)")
     total = lmp.get_natoms()
@@ -55,6 +71,9 @@ def main(argv: list[str] | None = None) -> None:
     fastest, lowest = 0.0, np.inf
     for done in range(args.every, args.steps + 1, args.every):
         lmp.command(f"run {args.every} post no")
+        if settle_steps is not None and done >= settle_steps:
+            lmp.command("unfix lid_settle")
+            settle_steps = None
         kind = lmp.numpy.extract_atom("type")
         y = lmp.numpy.extract_atom("x")[:, 1]
         grains = kind >= 2
