@@ -45,6 +45,8 @@ def test_steady_mixture_writes_maps_vtk_and_summary(tmp_path, capsys) -> None:
         assert (out / summary["files"][name]).stat().st_size > 10_000
     printed = capsys.readouterr()
     assert "2 classes (explicit), steady state" in printed.out and "local d50" in printed.out
+    assert "the field's 62 × 12 refined" in printed.out and summary["configuration"]["resolution"] == "auto"
+    assert list(x_edges.shape) != [63] and summary["solver"]["data_shape"] == [62, 12]  # the answer is on the refined grid
     assert printed.out.count("estimated error L1") == 2
     assert "Newton step 1: residual" in printed.err and "GMRES iterations" in printed.err
     assert not (out / mixture.CHECKPOINT_NAME).exists()

@@ -228,6 +228,10 @@ def run(args: argparse.Namespace) -> int:
     if result.info.get("resumed_from_step"):
         print(f"resumed from step {result.info['resumed_from_step']} of {checkpoint}")
     print(f"{len(classes)} classes ({classes.description}), {title}")
+    if result.info.get("resolution") == "auto":
+        solved = " × ".join(map(str, result.field.shape))
+        data = " × ".join(map(str, result.info["data_shape"]))
+        print(f"solved on {solved}" + (" (the field's own grid met the accuracy)" if solved == data else f" (the field's {data} refined)"))
     estimates = result.estimates
     for k, entry in enumerate(summary["classes"]):
         size, fraction, error = entry["size"], entry["bed_fraction"], entry["inventory_error"]
