@@ -119,3 +119,24 @@ def test_ordinary_default_case_is_resolved_and_not_a_limit():
     moments = result.moments(0)
     # the converged widths of README (std 51.04 × 5.57 mm)
     assert moments.std_x == pytest.approx(0.05104, rel=2e-3) and moments.std_z == pytest.approx(0.005575, rel=2e-3)
+
+
+@pytest.mark.parametrize(
+    ("shape", "sizes"),
+    [((8, 4), [1.0, 2.0]), ((31, 6), [1.0, 1e3]), ((31, 6), [1e-3, 1.0])],
+    ids=["8x4 data grid", "size ratio 1e3", "size ratio 1e-3"],
+)
+def test_the_mixture_default_answers_or_refuses_quickly(shape, sizes):
+    """``steady_mixture``'s default refines the field's grid: it answers within the accuracy, conserving exactly, or
+    refuses naming the accuracy asked and the one reachable."""
+    from popbal.mixture import steady_mixture
+
+    start = time.perf_counter()
+    try:
+        state = steady_mixture(popbal.perpetual_avalanche(shape), sizes, [0.5, 0.5])
+    except AccuracyNotReached as error:
+        assert "accuracy 0.02 asked" in str(error) and "reachable" in str(error)
+    else:
+        assert state.info["size_map_estimate"]["relative"] <= 0.02
+        assert state.sum_error < 1e-12 and state.inventory_error.max() < 1e-12 and state.min_fraction >= 0
+    assert time.perf_counter() - start < BOUND
