@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from popbal.checks import require_positive
 from popbal.closures import Closure, SegregationClosure, SegregationModel, StressScaling
 from popbal.errors import InputError
 from popbal.fields.kinematic import KinematicField, require_field
@@ -194,6 +195,7 @@ def steady_mixture(
         raise InputError(f"resolution must be one of {RESOLUTIONS}, got {resolution!r}")
     auto = resolution == "auto"
     if auto:
+        accuracy = require_positive("accuracy", accuracy)
         if checkpoint is not None:
             raise InputError("resolution='auto' takes no checkpoint: it may solve several grids; use resolution='field'")
         if start is not None:
@@ -207,7 +209,7 @@ def steady_mixture(
         return steady_mixture(
             other, sizes if classes is None else classes, fractions if classes is None else None, model=params, scheme=scheme,
             resolution="field", estimate_error=False, iteration=iteration, max_iterations=max_iterations,
-            initial_step=initial_step, **options,
+            initial_step=initial_step, progress=progress, callback=callback, **options,
         )  # fmt: skip
 
     geometry, classes, phi, newton = mixture_problem(field, sizes, fractions, params)
