@@ -297,7 +297,8 @@ def _adapted_evolution(
     given = fractions is not None and np.ndim(fractions) == 3
     initial = MixtureComposition(field, classes, model, geometry.to_grid(phi), phi @ geometry.volume) if given else None
     steady = steady_mixture(
-        field, classes, model=model, scheme=scheme, resolution="auto", accuracy=accuracy, estimate_class_error=False
+        field, classes, model=model, scheme=scheme, resolution="auto", accuracy=accuracy, estimate_class_error=False,
+        progress=progress,
     )  # fmt: skip
     x_edges, z_edges = transient_edges(field, steady, initial)
     adapted = steady.field if initial is None else reconstructed_field(field, x_edges, z_edges)
