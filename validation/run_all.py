@@ -125,9 +125,14 @@ CAMPAIGN_RUNS = {
     "f_seed1": "64 min wall beside another run",
     "d_seed2": "60 min wall beside another run",
     "d_seed3": "98 min wall over two calls beside other runs",
+    "f_seed2": "89 min wall in one call beside other runs",
 }
-#: The finished mixture runs of the campaign (geometry e): flow seconds and measured wall times.
-MIXTURE_RUNS = {"e_seed1": ("240", "48 min wall on a loaded machine"), "e_seed3": ("240", "39 min wall beside another run")}
+#: The finished mixture runs of the campaign (geometry e): flow seconds, measured wall times and any further campaign.py options.
+MIXTURE_RUNS = {
+    "e_seed1": ("240", "48 min wall on a loaded machine"),
+    "e_seed3": ("240", "39 min wall beside another run"),
+    "e_seed4": ("240", "56 min wall beside other runs", "--lid-landing-speed", "0.5"),
+}
 
 
 def _campaign_analyses(run: str) -> tuple[Study, Study]:
@@ -195,12 +200,12 @@ DEM_RUNS: tuple[Study, ...] = (
     *(
         Study(
             f"run campaign {run}",
-            ("validation/dem/campaign.py", run[0], "--seed", run.split("seed")[1], "--duration", duration),
+            ("validation/dem/campaign.py", run[0], "--seed", run.split("seed")[1], "--duration", duration, *options),
             (f"{RUNS}/campaign/{run}/state.json",),
             runtime=f"{wall}, restartable ({RUNS}/campaign/{run}.log)",
             dem_run=True,
         )
-        for run, (duration, wall) in MIXTURE_RUNS.items()
+        for run, (duration, wall, *options) in MIXTURE_RUNS.items()
     ),
 )
 
