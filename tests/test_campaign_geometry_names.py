@@ -1,6 +1,7 @@
 """Every campaign geometry has a verdict column: its name (``campaign_predict.geometry_name``) is a key of the
 verdict's headline metrics, and a chute tilted otherwise than d gets a column of its own (issue 19: the tilted
-chute at 20°, geometry f, beside d at 21°); so does a controlled-shear layer under another lid's load (g beside c)."""
+chute at 20°, geometry f, beside d at 21°); so does a controlled-shear layer under another lid's load (g beside c)
+or sheared faster (h beside c)."""
 
 from __future__ import annotations
 
@@ -18,7 +19,7 @@ from campaign_predict import CONTROLLED_LAYER, TILTED_CHUTE, geometry_name  # no
 @pytest.mark.parametrize("letter", sorted(set(GEOMETRIES) - set(MIXTURES)))
 def test_every_intruder_geometry_has_a_verdict_column(letter: str) -> None:
     cell = campaign_cell(letter, seed=1)
-    state_cell = {"geometry": cell.geometry, "tilt": getattr(cell, "tilt", 0.0), "pressure": cell.pressure}
+    state_cell = {"geometry": cell.geometry, "tilt": getattr(cell, "tilt", 0.0), "pressure": cell.pressure, "speed": cell.speed}
     assert geometry_name(state_cell) in verdict.HEADLINE
 
 
@@ -31,3 +32,9 @@ def test_a_chute_of_another_tilt_is_a_column_of_its_own() -> None:
 def test_a_controlled_layer_under_another_load_is_a_column_of_its_own() -> None:
     c, g = (geometry_name({"geometry": campaign_cell(k, seed=1).geometry, "pressure": GEOMETRIES[k]["pressure"]}) for k in "cg")
     assert c == CONTROLLED_LAYER and g == "controlled-shear gravity layer at 4 N/m" and c != g
+
+
+def test_a_controlled_layer_sheared_faster_is_a_column_of_its_own() -> None:
+    cells = [campaign_cell(k, seed=1) for k in "ch"]
+    c, h = (geometry_name({"geometry": cell.geometry, "pressure": cell.pressure, "speed": cell.speed}) for cell in cells)
+    assert c == CONTROLLED_LAYER and h == "controlled-shear gravity layer, walls at 2.7 m/s" and c != h

@@ -9,6 +9,7 @@ Examples (the runs of ``validation/dem/campaign.md``)::
     python validation/dem/campaign.py e --seed 1 --duration 240
     python validation/dem/campaign.py f --seed 1 --duration 310
     python validation/dem/campaign.py g --seed 1 --duration 250
+    python validation/dem/campaign.py h --seed 1 --duration 250
 
 GEOMETRY is ``a`` (``"gravity-free shear"``: periodic Kolmogorov flow), ``b``
 (``"gravity uniform shear"``: Couette between rough walls under gravity and a
@@ -19,7 +20,8 @@ chute"``: b's rough bottom wall at rest, no top wall, a free surface ≈ 30 s̄ 
 tilted by 21°: the tilt sets the inertial number through μ(I) and the contact pressure is
 the layer's weight), ``f`` (d at a tilt of 20°: a slower chute, a second inertial number), ``g`` (c under
 a lid of 4 N/m instead of 10: the same imposed shear rate while the pressure doubles from the lid to the
-bottom wall, so K varies with depth at a uniform γ̇), or ``e`` (b's
+bottom wall, so K varies with depth at a uniform γ̇), ``h`` (c with walls 1.5 times as fast: a uniform γ̇
+of about 30 1/s, so K is about 2.25 times c's and varies with depth while γ̇ does not), or ``e`` (b's
 cell, walls, gravity and load with a bidisperse bulk: 50:50 by area of diameters s̄ and
 2 s̄, each ±10 %, no intruders, well mixed at t = 0: the release from which the mixture
 segregates), see :mod:`popbal.dem.shear`. The run lives in
@@ -52,11 +54,16 @@ D = 6.6e-3
 #: 20°, the gentlest of the tilts piloted that stays steady (22° still speeds up, 23° accelerates: campaign.md).
 #: g is c under a lighter lid, 4 N/m against the layer's weight of about 4.3 N/m: its inertial number runs
 #: from about 0.08 at the bottom to 0.11 under the lid (c: 0.06–0.07), so K is untied from the uniform γ̇.
+#: h is c with walls 1.5 times as fast (γ̇ ≈ 30 1/s, I expected at 0.09–0.105 since I ∝ γ̇): K scales like γ̇², so
+#: its gradient grows while γ̇ stays uniform. With c's profiles scaled so (dK/dz × 2.25, s̄² dγ̇/dz × 1.5) the pooled
+#: correlation of dK_zz/dz with s̄² dγ̇/dz falls from 0.70 to about 0.56: the pooled value is set by b's and the
+#: chutes' tied profiles, and c's and g's gradients of K are too small to outweigh them.
 GEOMETRIES = {
     "a": {"geometry": KOLMOGOROV, "length": 40 * D, "height": 40 * D, "speed": 0.3},
     "b": {"geometry": COUETTE, "length": 40 * D, "height": 30 * D, "speed": 3.0, "pressure": 10.0},
     "c": {"geometry": CONTROLLED, "length": 40 * D, "height": 30 * D, "speed": 1.8, "pressure": 10.0},
     "g": {"geometry": CONTROLLED, "length": 40 * D, "height": 30 * D, "speed": 1.8, "pressure": 4.0},
+    "h": {"geometry": CONTROLLED, "length": 40 * D, "height": 30 * D, "speed": 2.7, "pressure": 10.0},
     "d": {"geometry": CHUTE, "length": 40 * D, "height": 30 * D, "tilt": 21.0},
     "f": {"geometry": CHUTE, "length": 40 * D, "height": 30 * D, "tilt": 20.0},
     "e": {

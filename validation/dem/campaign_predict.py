@@ -174,22 +174,28 @@ GEOMETRIES = {
 CHUTE_TILT = CAMPAIGN_CELLS["d"]["tilt"]
 #: The lid's load of the campaign's first controlled-shear layer (c), N/m: one under another load is named with its load.
 CONTROLLED_LOAD = CAMPAIGN_CELLS["c"]["pressure"]
+#: The walls' speed of that layer, m/s: one sheared faster or slower is named with its walls' speed.
+CONTROLLED_SPEED = CAMPAIGN_CELLS["c"]["speed"]
 
 
 def geometry_name(cell: dict) -> str:
     """The verdict's name of a run's geometry: :data:`GEOMETRIES`' name, the tilt of a chute tilted otherwise
-    than d, and the lid's load of a controlled-shear layer loaded otherwise than c.
+    than d, and the lid's load and walls' speed of a controlled-shear layer loaded or sheared otherwise than c.
 
     >>> geometry_name({"geometry": CHUTE, "tilt": 21.0}), geometry_name({"geometry": CHUTE, "tilt": 20.0})
     ('tilted chute', 'tilted chute at 20°')
     >>> geometry_name({"geometry": CONTROLLED, "pressure": 10.0}), geometry_name({"geometry": CONTROLLED, "pressure": 4.0})
     ('controlled-shear gravity layer', 'controlled-shear gravity layer at 4 N/m')
+    >>> geometry_name({"geometry": CONTROLLED, "pressure": 10.0, "speed": 2.7})
+    'controlled-shear gravity layer, walls at 2.7 m/s'
     """
     name = GEOMETRIES[cell["geometry"]].name
     if cell["geometry"] == CHUTE and float(cell.get("tilt", CHUTE_TILT)) != CHUTE_TILT:
         return f"{name} at {float(cell['tilt']):g}°"
-    if cell["geometry"] == CONTROLLED and float(cell.get("pressure", CONTROLLED_LOAD)) != CONTROLLED_LOAD:
-        return f"{name} at {float(cell['pressure']):g} N/m"
+    if cell["geometry"] == CONTROLLED:
+        load, speed = float(cell.get("pressure", CONTROLLED_LOAD)), float(cell.get("speed", CONTROLLED_SPEED))
+        name += f" at {load:g} N/m" if load != CONTROLLED_LOAD else ""
+        name += f", walls at {speed:g} m/s" if speed != CONTROLLED_SPEED else ""
     return name
 
 

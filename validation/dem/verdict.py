@@ -54,6 +54,7 @@ HEADLINE = {
     "sheared gravity layer": "KL",
     "controlled-shear gravity layer": "KL",
     "controlled-shear gravity layer at 4 N/m": "KL",
+    "controlled-shear gravity layer, walls at 2.7 m/s": "KL",
     "tilted chute": "KL",
     "tilted chute at 20°": "KL",
     "sheared gravity layer, bidisperse mixture": "steady φ_large profile",
