@@ -132,7 +132,7 @@ CAMPAIGN_RUNS = {
     "d_seed4": "74 min wall in one call",
     "g_seed1": "110 min wall over two calls (130 s, paused for timings, then 250 s)",
     "g_seed2": "89 min wall in one call beside other work",
-    "g_seed3": "147 min wall over two calls, about 69 of them paused while g_seed2 ran (its reports are still at 130 s)",
+    "g_seed3": "147 min wall over two calls, about 69 of them paused while g_seed2 ran",
 }
 #: Flow seconds of the campaign runs that stopped short of the usual 310 (they continue from their last checkpoint).
 CAMPAIGN_DURATIONS = {"g_seed1": "250", "g_seed2": "250", "g_seed3": "250"}
