@@ -12,6 +12,14 @@ from scipy.sparse.linalg import splu
 #: right-hand side gives a non-negative solution up to round-off in the pivots.
 _SUPERLU_OPTIONS = dict(diag_pivot_thresh=0.0, options=dict(SymmetricMode=True))
 
+#: Bytes of right-hand sides solved together in one triangular sweep (16 columns of the default 248 × 50
+#: grid). SuperLU's multi-column solve reuses each supernode of the factors across the columns, but once the
+#: block of columns outgrows the caches the cost per column grows again. At one BLAS thread the mixture
+#: preconditioner of 256 classes on that grid (4 groups of 64) applies 10–30 % faster than in whole groups
+#: (the spread is the host's, between runs), those of 16 and 64 classes (groups of 4 and 16) are unchanged
+#: (``validation/bench_lu_block.py``).
+SOLVE_BLOCK_BYTES = 1_600_000
+
 
 class OrderedLU:
     """Factorises matrices that share one sparsity pattern, reusing the first ordering.
@@ -51,6 +59,14 @@ class _PermutedLU:
         self._permutation = permutation
 
     def solve(self, rhs: np.ndarray) -> np.ndarray:
+        """``A⁻¹ rhs`` for ``rhs`` of shape (n,) or (n, m), the columns in blocks of :data:`SOLVE_BLOCK_BYTES`."""
+        columns = max(1, SOLVE_BLOCK_BYTES // (rhs.itemsize * rhs.shape[0]))
+        if rhs.ndim == 2 and rhs.shape[1] > columns:
+            out = np.empty(rhs.shape, order="F")
+            for first in range(0, rhs.shape[1], columns):
+                block = slice(first, first + columns)
+                out[:, block] = self.solve(rhs[:, block])
+            return out
         if self._permutation is None:
             return self._lu.solve(rhs)
         out = np.empty_like(rhs)

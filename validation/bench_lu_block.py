@@ -1,0 +1,113 @@
+"""How many right-hand sides to solve in one triangular sweep: the mixture preconditioner at block sizes (issue 21).
+
+The mixture's preconditioner (:class:`popbal.mixture.linear.ClassPreconditioner`) applies one factorised
+own-class operator to all classes of a size group at once, a multi-column SuperLU solve. On the default
+248 × 50 field with log-normal classes (median 1, σ = 0.3 of ln s) the groups hold 4, 16 and 64 classes for 16,
+64 and 256 classes. This script applies the preconditioner of the well-mixed state to random right-hand sides
+at popbal's BLAS thread setting (:mod:`popbal.threads`), with the columns of each group solved in blocks of at most ``columns`` (by setting
+:data:`popbal.numerics.sparse_lu.SOLVE_BLOCK_BYTES`), and reports the median and minimum wall time of
+``REPEATS`` applications per setting, interleaved so that a change in the machine's load touches every setting
+alike, and the largest relative difference of the blocked answers from the whole-group answer (the columns are
+independent, so it is round-off). ``default`` is popbal's setting.
+
+Run: ``python validation/bench_lu_block.py [--classes 16,64,256] [--conditions TEXT]`` (about a minute on 2 cores).
+Writes ``validation/results/bench_lu_block.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+from provenance import provenance, with_provenance_line
+
+import popbal
+from popbal.io.atomic import write_text_atomic
+from popbal.mixture.arguments import mixture_model, mixture_problem, model_of_call
+from popbal.mixture.linear import ClassMatrices, ClassPreconditioner
+from popbal.mixture.newton import PRECONDITIONER_WIDTH, size_groups
+from popbal.mixture.size_classes import size_classes
+from popbal.numerics import sparse_lu
+from popbal.numerics.sparse_lu import OrderedLU
+from popbal.threads import limited_threads
+
+RESULTS = Path(__file__).resolve().parent / "results"
+#: Columns per block tried, beside the whole group and popbal's default.
+COLUMNS = (4, 8, 16, 32)
+REPEATS = 8
+
+
+def preconditioner(n_classes: int) -> tuple[ClassPreconditioner, int, int]:
+    """The well-mixed default-field preconditioner of ``n_classes`` log-normal classes, its cell and group counts."""
+    field = popbal.default_field()
+    classes = size_classes(lognormal=(1.0, 0.3), n=n_classes)
+    geometry, classes, phi, newton = mixture_problem(field, classes, None, mixture_model(model_of_call(None)))
+    state = newton.exchange.evaluate(phi)
+    groups = size_groups(np.asarray(classes.sizes), PRECONDITIONER_WIDTH)
+    made = ClassPreconditioner(ClassMatrices(geometry), state, 0.0, [OrderedLU() for _ in groups], groups)
+    return made, geometry.n_cells, len(groups)
+
+
+@limited_threads
+def measure(n_classes: int) -> list[str]:
+    """Table rows for one class count, at popbal's BLAS thread setting (that of its solves)."""
+    made, n_cells, n_groups = preconditioner(n_classes)
+    rng = np.random.default_rng(1)
+    cells, inventories = rng.random((n_classes, n_cells)), rng.random(n_classes)
+    default = sparse_lu.SOLVE_BLOCK_BYTES
+    settings = {"whole group": 1 << 62, **{f"{c} columns": 8 * n_cells * c for c in COLUMNS}, "default": default}
+    times: dict[str, list[float]] = {name: [] for name in settings}
+    answers = {}
+    try:
+        for _ in range(REPEATS):
+            for name, block in settings.items():
+                sparse_lu.SOLVE_BLOCK_BYTES = block
+                start = time.perf_counter()
+                answers[name] = made.apply(cells, inventories)[0]
+                times[name].append(time.perf_counter() - start)
+    finally:
+        sparse_lu.SOLVE_BLOCK_BYTES = default
+    whole = answers["whole group"]
+    rows = []
+    for name, spent in times.items():
+        difference = float(np.abs(answers[name] - whole).max() / np.abs(whole).max())
+        columns = max(1, settings[name] // (8 * n_cells))
+        label = f"default ({columns} columns)" if name == "default" else name
+        rows.append(
+            f"| {n_classes} | {n_groups} | {label} | {1e3 * np.median(spent):.0f} | {1e3 * min(spent):.0f} | "
+            f"{1e3 * np.median(spent) / n_classes:.2f} | {difference:.1e} |"
+        )
+    return rows
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--classes", default="16,64,256", help="class counts, comma-separated")
+    parser.add_argument("--conditions", default="", help="what else ran on the machine, for the report's header")
+    args = parser.parse_args(argv)
+    start, load = time.perf_counter(), os.getloadavg()[0]
+    lines = [
+        "# Mixture preconditioner: right-hand sides per triangular sweep",
+        "",
+        f"Measured by `validation/bench_lu_block.py` (method in its docstring) on {os.cpu_count()} cores"
+        f"{f' ({args.conditions})' if args.conditions else ''}, load average {load:.1f} at the start. Default field "
+        "248 × 50, log-normal classes, the well-mixed state's preconditioner; wall time of one application, median "
+        f"and minimum of {REPEATS}.",
+        "",
+        "| classes | groups | columns per sweep | median (ms) | min (ms) | median per class (ms) | max rel. difference from whole groups |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for n_classes in (int(text) for text in args.classes.split(",")):
+        lines += measure(n_classes)
+        print(lines[-1], flush=True)
+    lines += ["", f"In all {time.perf_counter() - start:.0f} s; load average {os.getloadavg()[0]:.1f} at the end."]
+    text = with_provenance_line("\n".join(lines) + "\n", provenance(__file__))
+    write_text_atomic(RESULTS / "bench_lu_block.md", text)
+    print(text)
+
+
+if __name__ == "__main__":
+    main()
