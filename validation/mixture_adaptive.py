@@ -28,6 +28,7 @@ of the script, about a minute).
 
 from __future__ import annotations
 
+import argparse
 import os
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # threaded BLAS on shared cores only adds contention
@@ -282,7 +283,11 @@ def conservation_section(results: dict[str, Timed]) -> list[str]:
     return lines
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--conditions", default="", help="what else ran on the machine, for the report's header")
+    parser.add_argument("--quick", action="store_true", help="62 × 12 fields, a reference 2× finer, the report printed (read as QUICK)")
+    conditions = parser.parse_args(argv).conditions
     start_load = os.getloadavg()
     cases = fields()
     dilute_lines, adapted = dilute_section(cases)
@@ -297,7 +302,7 @@ def main() -> None:
         "# Steady mixtures on adapted grids",
         "",
         "Measured by `validation/mixture_adaptive.py` with `popbal.mixture.adaptive.adaptive_steady_mixture` at c = 22 1/s,",
-        f"τ = 1 ms, accuracy {ACCURACY}, the corrected scheme; {os.cpu_count()} shared cores (a DEM run holds one), load average",
+        f"τ = 1 ms, accuracy {ACCURACY}, the corrected scheme; {os.cpu_count()} cores{f' ({conditions})' if conditions else ''}, load average",
         f"{start_load[0]:.1f} at the start; each wall time is given with the load when it ended (upper bounds).",
         "",
         *dilute_lines,
