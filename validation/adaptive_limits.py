@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from provenance import provenance, with_provenance_line
+from provenance import add_conditions_argument, provenance, with_provenance_line
 
 import popbal
 from popbal import KinematicField, RectilinearGrid
@@ -114,7 +114,7 @@ def table(rows: list[tuple[str, float, str]]) -> list[str]:
 def main(argv: list[str] | None = None) -> None:
     """Run every case once and write the tables."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--conditions", default="", help="what else ran on the machine, for the report's header")
+    add_conditions_argument(parser)
     conditions = parser.parse_args(argv).conditions
     rows = timed_rows(CASES, intruder_outcome)
     steady_mixture(popbal.perpetual_avalanche((8, 4)), [1.0, 2.0], HALVES, resolution="field")  # compiled kernels loaded

@@ -22,7 +22,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from provenance import provenance, with_provenance_line
+from provenance import add_conditions_argument, provenance, with_provenance_line
 
 import popbal
 from popbal.io.atomic import write_text_atomic
@@ -86,7 +86,7 @@ def measure(n_classes: int) -> list[str]:
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--classes", default="16,64,256", help="class counts, comma-separated")
-    parser.add_argument("--conditions", default="", help="what else ran on the machine, for the report's header")
+    add_conditions_argument(parser)
     args = parser.parse_args(argv)
     start, load = time.perf_counter(), os.getloadavg()[0]
     lines = [

@@ -40,7 +40,7 @@ from dataclasses import dataclass  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
-from provenance import provenance, with_provenance_line  # noqa: E402
+from provenance import add_conditions_argument, provenance, with_provenance_line  # noqa: E402
 
 import popbal  # noqa: E402
 from popbal.fields.perpetual_avalanche import SPECIFICATION_PRESSURE  # noqa: E402
@@ -285,7 +285,7 @@ def conservation_section(results: dict[str, Timed]) -> list[str]:
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--conditions", default="", help="what else ran on the machine, for the report's header")
+    add_conditions_argument(parser)
     parser.add_argument("--quick", action="store_true", help="62 × 12 fields, a reference 2× finer, the report printed (read as QUICK)")
     conditions = parser.parse_args(argv).conditions
     start_load = os.getloadavg()

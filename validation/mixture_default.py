@@ -25,7 +25,7 @@ import os
 from pathlib import Path
 
 from mixture_adaptive import ACCURACY, DILUTE, MIXTURES, fields, timed, widths_mm
-from provenance import provenance, with_provenance_line
+from provenance import add_conditions_argument, provenance, with_provenance_line
 
 import popbal
 from popbal.fields.remap import remap_density
@@ -123,7 +123,7 @@ def mixtures_section(cases) -> list[str]:
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--conditions", default="", help="what else ran on the machine, for the report's header")
+    add_conditions_argument(parser)
     conditions = parser.parse_args(argv).conditions
     start_load = os.getloadavg()
     # compile the solvers' numba kernels (a fresh checkout has no cache) before anything is timed

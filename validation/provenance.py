@@ -8,12 +8,16 @@ A JSON result gets it as its ``"provenance"`` entry, a Markdown result ends with
     record["provenance"] = provenance(__file__)
     text = with_provenance_line(text, record["provenance"])
 
+Timing scripts also take the machine's conditions from the same ``--conditions`` argument
+(:func:`add_conditions_argument`).
+
 Scripts in ``validation/dem/`` put ``validation/`` on ``sys.path`` first (they run as
 ``python validation/dem/NAME.py``, with ``validation/dem`` as the first path entry).
 """
 
 from __future__ import annotations
 
+import argparse
 import sys
 from datetime import UTC, datetime
 from pathlib import Path
@@ -93,3 +97,8 @@ def with_provenance_line(text: str, record: dict[str, Any]) -> str:
         The report with the footer.
     """
     return text.rstrip("\n") + "\n\n" + provenance_line(record) + "\n"
+
+
+def add_conditions_argument(parser: argparse.ArgumentParser) -> None:
+    """``--conditions TEXT``: what else ran on the machine (a DEM run, paused or not), for a report's header."""
+    parser.add_argument("--conditions", default="", help="what else ran on the machine, for the report's header")
