@@ -200,7 +200,12 @@ def geometry_name(cell: dict) -> str:
 
 
 def profiles(data: np.lib.npyio.NpzFile, cell: dict) -> dict[str, np.ndarray]:
-    """Time-mean bin profiles over the filled bins (more than half the fullest bin's grains)."""
+    """Time-mean bin profiles over the filled bins (more than half the fullest bin's grains).
+
+    The shear rate is ``|dū/dz|`` by centred differences over the neighbouring bins, one-sided within the
+    filled bins at an end whose outer neighbour holds no grain in any frame (its ū is NaN; the faster
+    controlled-shear layer h leaves the bin under its lid so).
+    """
     late = data["times"] > TRANSIENT
     count = np.nanmean(data["bin_count"][late], axis=0)
     filled = np.flatnonzero(count > 0.5 * count.max())  # every bin of the periodic gravity-free cell
@@ -213,10 +218,13 @@ def profiles(data: np.lib.npyio.NpzFile, cell: dict) -> dict[str, np.ndarray]:
     z = 0.5 * (edges[1:] + edges[:-1])
     mass = np.nanmean(data["bin_mass"][late], axis=0)
     solid = mass / (cell["areal_density"] * cell["length"] * np.diff(edges))
+    # centred differences, one-sided at an end bin whose outer neighbour was empty in every frame (NaN)
+    shear_rate = np.abs(np.gradient(u, z))[bins]
+    shear_rate = np.where(np.isfinite(shear_rate), shear_rate, np.abs(np.gradient(u[bins], z[bins])))
     return {
         "z_edges": edges[bins[0] : bins[-1] + 2],
         "K": stress[bins],
-        "shear_rate": np.abs(np.gradient(u, z))[bins],
+        "shear_rate": shear_rate,
         "solid_fraction": solid[bins],
     }
 
