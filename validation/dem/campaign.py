@@ -21,7 +21,7 @@ tilted by 21°: the tilt sets the inertial number through μ(I) and the contact 
 the layer's weight), ``f`` (d at a tilt of 20°: a slower chute, a second inertial number), ``g`` (c under
 a lid of 4 N/m instead of 10: the same imposed shear rate while the pressure doubles from the lid to the
 bottom wall, so K varies with depth at a uniform γ̇), ``h`` (c with walls 1.5 times as fast: a uniform γ̇
-of about 30 1/s, so K is about 2.25 times c's and varies with depth while γ̇ does not), or ``e`` (b's
+of about 30 1/s, so K is larger than c's, about 1.7 times, and varies with depth while γ̇ does not), or ``e`` (b's
 cell, walls, gravity and load with a bidisperse bulk: 50:50 by area of diameters s̄ and
 2 s̄, each ±10 %, no intruders, well mixed at t = 0: the release from which the mixture
 segregates), see :mod:`popbal.dem.shear`. The run lives in
@@ -54,10 +54,9 @@ D = 6.6e-3
 #: 20°, the gentlest of the tilts piloted that stays steady (22° still speeds up, 23° accelerates: campaign.md).
 #: g is c under a lighter lid, 4 N/m against the layer's weight of about 4.3 N/m: its inertial number runs
 #: from about 0.08 at the bottom to 0.11 under the lid (c: 0.06–0.07), so K is untied from the uniform γ̇.
-#: h is c with walls 1.5 times as fast (γ̇ ≈ 30 1/s, I expected at 0.09–0.105 since I ∝ γ̇): K scales like γ̇², so
-#: its gradient grows while γ̇ stays uniform. With c's profiles scaled so (dK/dz × 2.25, s̄² dγ̇/dz × 1.5) the pooled
-#: correlation of dK_zz/dz with s̄² dγ̇/dz falls from 0.70 to about 0.56: the pooled value is set by b's and the
-#: chutes' tied profiles, and c's and g's gradients of K are too small to outweigh them.
+#: h is c with walls 1.5 times as fast (γ̇ ≈ 30 1/s, I about 1.5 times c's): K grows with γ̇, so its gradient grows
+#: while γ̇ stays uniform. With g in the pool the drivers' pooled correlation stayed at 0.703, set by b's and the
+#: chutes' tied profiles; with h it is 0.621 (campaign.md).
 GEOMETRIES = {
     "a": {"geometry": KOLMOGOROV, "length": 40 * D, "height": 40 * D, "speed": 0.3},
     "b": {"geometry": COUETTE, "length": 40 * D, "height": 30 * D, "speed": 3.0, "pressure": 10.0},
