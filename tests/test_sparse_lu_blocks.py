@@ -41,8 +41,16 @@ def test_blocked_columns_equal_one_sweep_and_solve_the_system(which: str, monkey
     monkeypatch.setattr(sparse_lu, "SOLVE_BLOCK_BYTES", 1 << 62)
     whole = factors.solve(rhs)
     widths = []
-    inner = factors._lu.solve
-    monkeypatch.setattr(factors, "_lu", type("Spy", (), {"solve": lambda self, b: widths.append(b.shape[1]) or inner(b)})())
+
+    class Spy:  # SuperLU's factors, recording how many columns each sweep gets
+        def __init__(self, lu) -> None:
+            self.lu = lu
+
+        def solve(self, b: np.ndarray) -> np.ndarray:
+            widths.append(b.shape[1])
+            return self.lu.solve(b)
+
+    monkeypatch.setattr(factors, "_lu", Spy(factors._lu))
     monkeypatch.setattr(sparse_lu, "SOLVE_BLOCK_BYTES", 3 * 8 * matrix.shape[0])  # three columns per sweep
     blocked = factors.solve(rhs)
     assert widths == [3, 3, 3, 2]

@@ -74,8 +74,7 @@ def measure(n_classes: int) -> list[str]:
     rows = []
     for name, spent in times.items():
         difference = float(np.abs(answers[name] - whole).max() / np.abs(whole).max())
-        columns = max(1, settings[name] // (8 * n_cells))
-        label = f"default ({columns} columns)" if name == "default" else name
+        label = f"default ({sparse_lu.columns_per_sweep(n_cells)} columns)" if name == "default" else name
         rows.append(
             f"| {n_classes} | {n_groups} | {label} | {1e3 * np.median(spent):.0f} | {1e3 * min(spent):.0f} | "
             f"{1e3 * np.median(spent) / n_classes:.2f} | {difference:.1e} |"

@@ -21,6 +21,15 @@ _SUPERLU_OPTIONS = dict(diag_pivot_thresh=0.0, options=dict(SymmetricMode=True))
 SOLVE_BLOCK_BYTES = 1_600_000
 
 
+def columns_per_sweep(rows: int, itemsize: int = 8) -> int:
+    """Right-hand sides of ``rows`` entries of ``itemsize`` bytes solved in one sweep (:data:`SOLVE_BLOCK_BYTES`), at least 1.
+
+    >>> columns_per_sweep(12_400)  # the default 248 × 50 grid, float64
+    16
+    """
+    return max(1, SOLVE_BLOCK_BYTES // (itemsize * rows))
+
+
 class OrderedLU:
     """Factorises matrices that share one sparsity pattern, reusing the first ordering.
 
@@ -60,7 +69,7 @@ class _PermutedLU:
 
     def solve(self, rhs: np.ndarray) -> np.ndarray:
         """``A⁻¹ rhs`` for ``rhs`` of shape (n,) or (n, m), the columns in blocks of :data:`SOLVE_BLOCK_BYTES`."""
-        columns = max(1, SOLVE_BLOCK_BYTES // (rhs.itemsize * rhs.shape[0]))
+        columns = columns_per_sweep(rhs.shape[0], rhs.itemsize)
         if rhs.ndim == 2 and rhs.shape[1] > columns:
             out = np.empty(rhs.shape, order="F")
             for first in range(0, rhs.shape[1], columns):
