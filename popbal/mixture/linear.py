@@ -21,6 +21,8 @@ size have nearly the same operator, so the classes within
 :data:`popbal.mixture.newton.PRECONDITIONER_WIDTH` in ln s share one factorisation
 of their mean operator, applied to all of them in one multi-column solve: the
 number of factorisations is bounded by the width of the distribution, not by N.
+The groups are factorised and solved side by side on the cores
+(:func:`popbal.numerics.solver_threads.map_in_threads`).
 
 The Krylov iteration starts from the preconditioned right-hand side. The
 inventory rows are identical in the operator and in the preconditioner, so every
@@ -39,6 +41,7 @@ import scipy.sparse as sp
 from popbal.mixture.exchange import ExchangeState, MixtureExchange
 from popbal.mixture.geometry import MixtureGeometry
 from popbal.mixture.krylov import KrylovReport, KrylovWorkspace, gmres
+from popbal.numerics.solver_threads import map_in_threads
 from popbal.numerics.sparse_lu import OrderedLU
 
 #: GMRES restart length: Newton steps need about 5–25 iterations, and each stored Krylov vector
@@ -118,7 +121,7 @@ class BorderedClassSolver:
         return multiplier
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _assemble(
     base: np.ndarray,
     from_volume: np.ndarray,
@@ -170,28 +173,32 @@ class ClassPreconditioner:
         self.groups = groups
         #: Wall time (s) spent in :meth:`apply`.
         self.solve_time = 0.0
-        self._solvers = [
-            BorderedClassSolver(
-                matrices.matrix(state, group, self.inverse_step),
-                volume,
-                int(np.argmax(state.phi[group].sum(axis=0))),
-                factoriser,
-            )
-            for group, factoriser in zip(groups, factorisers)
-        ]
+        #: Unknowns of the average group (cells × classes), which decides whether the groups run in threads.
+        self._unknowns = state.phi.size // max(1, len(groups))
+
+        def factorised(task: tuple[np.ndarray | slice, OrderedLU]) -> BorderedClassSolver:
+            group, factoriser = task
+            matrix = matrices.matrix(state, group, self.inverse_step)
+            return BorderedClassSolver(matrix, volume, int(np.argmax(state.phi[group].sum(axis=0))), factoriser)
+
+        self._solvers = map_in_threads(factorised, list(zip(groups, factorisers)), self._unknowns)
 
     def apply(self, cells: np.ndarray, inventories: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``P⁻¹ (cells, inventories)`` for cells (N, n_cells) and inventories (N,)."""
         start = time.perf_counter()
         out = np.empty_like(cells)
         multipliers = np.empty_like(inventories)
-        for group, solver in zip(self.groups, self._solvers):
+
+        def solved(task: tuple[np.ndarray | slice, BorderedClassSolver]) -> None:
+            group, solver = task
             if isinstance(group, slice):
                 multipliers[group] = solver.solve(cells[group], inventories[group], out[group])
             else:
                 rows = np.empty((group.size, cells.shape[1]))
                 multipliers[group] = solver.solve(cells[group], inventories[group], rows)
                 out[group] = rows
+
+        map_in_threads(solved, list(zip(self.groups, self._solvers)), self._unknowns)
         self.solve_time += time.perf_counter() - start
         return out, multipliers
 

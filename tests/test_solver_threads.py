@@ -1,0 +1,86 @@
+"""The mixture preconditioner's groups factorised and solved side by side (:mod:`popbal.numerics.solver_threads`).
+
+Each group's factorisation and solve is the same computation whichever thread runs it, so the preconditioner gives
+the same answer on one thread and on two; the budget is round-off (1e-12 relative to the largest entry), not bit
+equality. The threads must really be used where the work is large enough, and not below
+:data:`~popbal.numerics.solver_threads.THREADED_UNKNOWNS`.
+"""
+
+from __future__ import annotations
+
+import threading
+
+import numba
+import numpy as np
+import pytest
+
+import popbal
+from popbal.mixture import linear
+from popbal.mixture.arguments import mixture_problem, model_of_call
+from popbal.mixture.linear import ClassMatrices, ClassPreconditioner
+from popbal.mixture.newton import PRECONDITIONER_WIDTH, size_groups
+from popbal.numerics.solver_threads import THREADED_UNKNOWNS, map_in_threads, solver_threads
+from popbal.numerics.sparse_lu import OrderedLU
+
+
+def _thread_names(items: list[int], unknowns: int, threads: int) -> set[str]:
+    return set(map_in_threads(lambda _: threading.current_thread().name, items, unknowns, threads))
+
+
+def test_tasks_run_on_the_pool_where_they_are_large_and_in_order() -> None:
+    assert map_in_threads(lambda x: 10 * x, list(range(7)), THREADED_UNKNOWNS, threads=2) == [10 * x for x in range(7)]
+    pooled = _thread_names(list(range(8)), THREADED_UNKNOWNS, threads=2)
+    assert pooled and all(name.startswith("popbal-solve") for name in pooled)
+    # small tasks, one thread, or one task: on the calling thread
+    caller = {threading.current_thread().name}
+    assert _thread_names(list(range(8)), THREADED_UNKNOWNS - 1, threads=2) == caller
+    assert _thread_names(list(range(8)), THREADED_UNKNOWNS, threads=1) == caller
+    assert _thread_names([0], THREADED_UNKNOWNS, threads=2) == caller
+    assert solver_threads() == numba.get_num_threads()
+
+
+def test_an_exception_of_a_task_reaches_the_caller() -> None:
+    def fails(x: int) -> int:
+        if x == 2:
+            raise ValueError("task 2")
+        return x
+
+    with pytest.raises(ValueError, match="task 2"):
+        map_in_threads(fails, [0, 1, 2, 3], THREADED_UNKNOWNS, threads=2)
+
+
+def test_the_preconditioner_is_the_same_on_one_thread_and_on_two(monkeypatch: pytest.MonkeyPatch) -> None:
+    field = popbal.perpetual_avalanche((160, 40))
+    params = model_of_call(None, c=None, tau=None, diffusion=None, closure=None, scaling=None, segregation=None)
+    sizes = popbal.size_classes(lognormal=(1.0, 0.3), n=12)
+    geometry, _, phi, newton = mixture_problem(field, sizes, None, params)
+    state = newton.exchange.evaluate(phi)
+    groups = size_groups(1.0 / newton.exchange.inverse_sizes, PRECONDITIONER_WIDTH)
+    assert len(groups) >= 2 and phi.size // len(groups) >= THREADED_UNKNOWNS  # the threads are used
+    names: list[str] = []
+    solve = linear.BorderedClassSolver.solve
+
+    def recorded(self, *args):
+        names.append(threading.current_thread().name)
+        return solve(self, *args)
+
+    monkeypatch.setattr(linear.BorderedClassSolver, "solve", recorded)
+    rng = np.random.default_rng(3)
+    cells, inventories = rng.standard_normal(phi.shape), rng.standard_normal(phi.shape[0])
+    answers = []
+    before = numba.get_num_threads()
+    try:
+        for threads in (1, 2):
+            numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+            preconditioner = ClassPreconditioner(ClassMatrices(geometry), state, 0.1, [OrderedLU() for _ in groups], groups)
+            names.clear()
+            answers.append(preconditioner.apply(cells, inventories))
+            on_pool = [name.startswith("popbal-solve") for name in names]
+            assert len(names) == len(groups) and all(on_pool) == (numba.get_num_threads() > 1) and any(on_pool) == all(on_pool)
+    finally:
+        numba.set_num_threads(before)
+    (x1, m1), (x2, m2) = answers
+    assert np.max(np.abs(x1 - x2)) <= 1e-12 * np.max(np.abs(x1))
+    assert np.max(np.abs(m1 - m2)) <= 1e-12 * np.max(np.abs(m1))
+    # the bordered solve meets the inventory rows exactly: Σ_i V_i x_{k,i} = inventories_k
+    assert np.max(np.abs(x2 @ geometry.volume - inventories)) <= 1e-12 * np.max(np.abs(x2) @ geometry.volume)
