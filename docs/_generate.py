@@ -151,6 +151,7 @@ VALIDATION = {
         ("mixture_quantiles", ["mixture_quantiles_d50.png"]),
         ("bench_mixture", ["mixture_lognormal_mean_size.png"]),
         ("bench_lu_block", []),
+        ("bench_solver_threads", []),
         ("mixture_default", []),
         ("mixture_adaptive", []),
         ("mixture_screening", []),

@@ -1,9 +1,10 @@
-"""The mixture preconditioner's groups factorised and solved side by side (:mod:`popbal.numerics.solver_threads`).
+"""Independent solves side by side (:mod:`popbal.numerics.solver_threads`): the mixture preconditioner's groups and
+the intruder's sizes.
 
-Each group's factorisation and solve is the same computation whichever thread runs it, so the preconditioner gives
-the same answer on one thread and on two; the budget is round-off (1e-12 relative to the largest entry), not bit
-equality. The threads must really be used where the work is large enough, and not below
-:data:`~popbal.numerics.solver_threads.THREADED_UNKNOWNS`.
+Each group's factorisation and solve, and each size's solve, is the same computation whichever thread runs it, so
+the answers are the same on one thread and on two; the budget is round-off (1e-12 relative to the largest entry),
+not bit equality. The threads must really be used where the work is large enough, and not below
+:data:`~popbal.numerics.solver_threads.THREADED_UNKNOWNS`; a task on the pool runs its own tasks in turn.
 """
 
 from __future__ import annotations
@@ -19,8 +20,10 @@ from popbal.mixture import linear
 from popbal.mixture.arguments import mixture_problem, model_of_call
 from popbal.mixture.linear import ClassMatrices, ClassPreconditioner
 from popbal.mixture.newton import PRECONDITIONER_WIDTH, size_groups
+from popbal.numerics import solver_threads as solver_threads_module
 from popbal.numerics.solver_threads import THREADED_UNKNOWNS, map_in_threads, solver_threads
 from popbal.numerics.sparse_lu import OrderedLU
+from popbal.solvers import steady as steady_module
 
 
 def _thread_names(items: list[int], unknowns: int, threads: int) -> set[str]:
@@ -36,6 +39,9 @@ def test_tasks_run_on_the_pool_where_they_are_large_and_in_order() -> None:
     assert _thread_names(list(range(8)), THREADED_UNKNOWNS - 1, threads=2) == caller
     assert _thread_names(list(range(8)), THREADED_UNKNOWNS, threads=1) == caller
     assert _thread_names([0], THREADED_UNKNOWNS, threads=2) == caller
+    # a task on the pool runs its own tasks in turn, on its own thread: the pool never waits on itself
+    nested = map_in_threads(lambda _: _thread_names([0, 1, 2], None, threads=2), [0, 1], None, threads=2)
+    assert all(len(names) == 1 and next(iter(names)).startswith("popbal-solve") for names in nested)
     assert solver_threads() == numba.get_num_threads()
 
 
@@ -84,3 +90,29 @@ def test_the_preconditioner_is_the_same_on_one_thread_and_on_two(monkeypatch: py
     assert np.max(np.abs(m1 - m2)) <= 1e-12 * np.max(np.abs(m1))
     # the bordered solve meets the inventory rows exactly: Σ_i V_i x_{k,i} = inventories_k
     assert np.max(np.abs(x2 @ geometry.volume - inventories)) <= 1e-12 * np.max(np.abs(x2) @ geometry.volume)
+
+
+def test_the_intruder_sizes_solved_side_by_side_are_those_solved_in_turn(monkeypatch: pytest.MonkeyPatch) -> None:
+    """``steady_intruder`` of several sizes: on the pool with two threads, the same densities as on one (round-off:
+    each size's solve is the same arithmetic whichever thread runs it), each size's own time and grid kept in order."""
+    field = popbal.perpetual_avalanche((62, 12))
+    sizes = [4.9, 2.1, 1.2]
+    names: list[str] = []
+    adaptive = steady_module.adaptive_steady
+
+    def recorded(*args, **kwargs):
+        names.append(threading.current_thread().name)
+        return adaptive(*args, **kwargs)
+
+    monkeypatch.setattr(steady_module, "adaptive_steady", recorded)
+    results = {}
+    for threads in (1, 2):
+        monkeypatch.setattr(solver_threads_module, "solver_threads", lambda threads=threads: threads)
+        names.clear()
+        results[threads] = popbal.steady_intruder(field, sizes)
+        assert len(names) == len(sizes) and all(name.startswith("popbal-solve") for name in names) == (threads == 2)
+    one, two = results[1], results[2]
+    assert np.max(np.abs(one.density - two.density)) <= 1e-12 * np.max(one.density)
+    assert [g.shape for g in one.grids] == [g.shape for g in two.grids]
+    assert [e.relative_width for e in one.estimates] == pytest.approx([e.relative_width for e in two.estimates], rel=1e-9)
+    assert np.all(two.solve_time > 0) and two.total_probability() == pytest.approx(1.0, abs=1e-12)

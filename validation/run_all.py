@@ -270,6 +270,12 @@ STUDIES: tuple[Study, ...] = (
         runtime="about 10 min (docstring)",
     ),
     Study("bench_lu_block", ("validation/bench_lu_block.py",), _results("bench_lu_block.md"), runtime="about a minute (docstring)"),
+    Study(
+        "bench_solver_threads",
+        ("validation/bench_solver_threads.py",),
+        _results("bench_solver_threads.md"),
+        runtime="about 6 minutes (docstring)",
+    ),
     Study("mixture_accuracy", ("validation/mixture_accuracy.py",), _results("mixture_accuracy.md"), runtime="about 6 min (docstring)"),
     Study("mixture_adaptive", ("validation/mixture_adaptive.py",), _results("mixture_adaptive.md"), runtime="about 15 min (docstring)"),
     Study(

@@ -1,11 +1,16 @@
 """Independent sparse solves run side by side on the cores: SuperLU releases the GIL while it factorises and solves.
 
-The mixture's preconditioner factorises and solves one own-class operator per group of classes
-(:class:`popbal.mixture.linear.ClassPreconditioner`); the groups are independent, and one core does
-them in turn while the other idles (the BLAS pools are held at one thread inside popbal's solves,
-:mod:`popbal.threads`, and the face loops below :data:`popbal.mixture.kernels.PARALLEL_FACE_CLASSES`
-run serially). :func:`map_in_threads` runs them on a pool of :func:`solver_threads` threads, created
-on first use and kept for the process (its threads never exit while the factors they made are in use).
+Two places have independent solves that one core would do in turn while the other idles (the BLAS pools
+are held at one thread inside popbal's solves, :mod:`popbal.threads`):
+
+* the mixture's preconditioner factorises and solves one own-class operator per group of classes
+  (:class:`popbal.mixture.linear.ClassPreconditioner`; the face loops below
+  :data:`popbal.mixture.kernels.PARALLEL_FACE_CLASSES` run serially);
+* :func:`popbal.steady_intruder` solves each size ratio on a grid of its own.
+
+:func:`map_in_threads` runs such tasks on a pool of :func:`solver_threads` threads, created on first use
+and kept for the process (its threads never exit while the factors they made are in use). A task that
+itself calls :func:`map_in_threads` runs its tasks in turn: the pool's threads never wait on the pool.
 
 The thread count is numba's (``numba.get_num_threads()``: ``NUMBA_NUM_THREADS`` or
 ``numba.set_num_threads`` set it, the core count by default), so one setting limits every compiled
@@ -29,6 +34,9 @@ R = TypeVar("R")
 #: 3 100-cell coarse grid a group's solve takes about 0.1 ms, comparable to handing it to another thread.
 THREADED_UNKNOWNS = 20_000
 
+#: Name prefix of the pool's threads.
+THREAD_PREFIX = "popbal-solve"
+
 _lock = threading.Lock()
 _pools: dict[int, ThreadPoolExecutor] = {}
 
@@ -45,11 +53,11 @@ def solver_threads() -> int:
 def _pool(threads: int) -> ThreadPoolExecutor:
     with _lock:
         if threads not in _pools:
-            _pools[threads] = ThreadPoolExecutor(max_workers=threads, thread_name_prefix="popbal-solve")
+            _pools[threads] = ThreadPoolExecutor(max_workers=threads, thread_name_prefix=THREAD_PREFIX)
         return _pools[threads]
 
 
-def map_in_threads(function: Callable[[T], R], items: Sequence[T], unknowns: int, threads: int | None = None) -> list[R]:
+def map_in_threads(function: Callable[[T], R], items: Sequence[T], unknowns: int | None = None, threads: int | None = None) -> list[R]:
     """``[function(item) for item in items]``, on :func:`solver_threads` threads where that pays.
 
     Parameters
@@ -59,8 +67,9 @@ def map_in_threads(function: Callable[[T], R], items: Sequence[T], unknowns: int
         writes only its own outputs.
     items : sequence
         One per task.
-    unknowns : int
+    unknowns : int, optional
         Unknowns of the average task; below :data:`THREADED_UNKNOWNS` every task runs on the calling thread.
+        None: every task is a whole solve, always worth a thread.
     threads : int, optional
         Thread count (default :func:`solver_threads`).
 
@@ -75,6 +84,8 @@ def map_in_threads(function: Callable[[T], R], items: Sequence[T], unknowns: int
     [1, 4, 9]
     """
     threads = solver_threads() if threads is None else max(1, int(threads))
-    if threads == 1 or len(items) < 2 or unknowns < THREADED_UNKNOWNS:
+    small = unknowns is not None and unknowns < THREADED_UNKNOWNS
+    inside = threading.current_thread().name.startswith(THREAD_PREFIX)
+    if threads == 1 or len(items) < 2 or small or inside:
         return [function(item) for item in items]
     return list(_pool(min(threads, len(items))).map(function, items))

@@ -40,7 +40,7 @@ class IntruderDensity(SegregationResult):
     residual : ndarray, shape (ns,)
         ``Σ|Q m| / Σ(|Q| m)``: net over gross probability exchange of the returned state.
     solve_time : ndarray, shape (ns,)
-        Wall time per size, s.
+        Wall time per size, s (sizes solved side by side overlap: :mod:`popbal.numerics.solver_threads`).
     info : SolveInfo
         ``method``, ``scheme``; ``extra`` holds ``resolution`` and the per-size ``levels``
         (cells, Picard steps, times). A mapping given here is turned into a :class:`SolveInfo`.

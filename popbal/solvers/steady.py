@@ -18,10 +18,11 @@ from popbal.numerics.accuracy import ErrorEstimate, richardson_estimate
 from popbal.numerics.backends import SOLVERS, Solver, choose_solver, make_factorizer
 from popbal.numerics.grid_design import DEFAULT_ACCURACY
 from popbal.numerics.multilevel import multilevel_stationary_distribution
+from popbal.numerics.solver_threads import map_in_threads
 from popbal.numerics.stationary import relative_residual, stationary_distribution
 from popbal.operator.schemes import ExponentialFitting, SolutionScheme, solution_scheme
 from popbal.operator.transport import IntruderTransport
-from popbal.solvers.adaptive import adaptive_steady, solve_on_grid
+from popbal.solvers.adaptive import GridSolve, adaptive_steady, solve_on_grid
 from popbal.solvers.arguments import size_ratio_array
 from popbal.solvers.results import IntruderDensity
 from popbal.threads import limited_threads
@@ -128,16 +129,21 @@ def steady_intruder(
     residual, elapsed = np.zeros(ratios.size), np.zeros(ratios.size)
     info = {"method": solver, "scheme": scheme.name, "resolution": resolution, "levels": []}
     result = IntruderDensity(field, ratios, params, density, residual, elapsed, info, scalar)
-    for k, ratio in enumerate(ratios):
+
+    def solved(ratio: float) -> tuple[GridSolve, list, ErrorEstimate | None, float]:
         start = time.perf_counter()
         if resolution == "auto":
             solution = adaptive_steady(field, ratio, params, accuracy=accuracy, scheme=scheme, solver=solver)
-            solve, levels = solution.solve, solution.levels
-            result.estimates.append(solution.error_estimate)
-        else:
-            solve = solve_on_grid(field, ratio, params, scheme, solver=solver)
-            levels = [solve.info]
-        elapsed[k] = time.perf_counter() - start
+            return solution.solve, solution.levels, solution.error_estimate, time.perf_counter() - start
+        solve = solve_on_grid(field, ratio, params, scheme, solver=solver)
+        return solve, [solve.info], None, time.perf_counter() - start
+
+    # the sizes side by side on the cores (SuperLU releases the GIL; pypardiso's solver is one per process)
+    outcomes = map_in_threads(solved, list(ratios)) if solver == "superlu" else [solved(ratio) for ratio in ratios]
+    for k, (solve, levels, estimate, seconds) in enumerate(outcomes):
+        if estimate is not None:
+            result.estimates.append(estimate)
+        elapsed[k] = seconds
         residual[k] = solve.residual
         result.grids.append(solve.grid)
         result.native_densities.append(solve.density)
