@@ -1,7 +1,7 @@
-"""Independent solves side by side (:mod:`popbal.numerics.solver_threads`): the mixture preconditioner's groups and
-the intruder's sizes.
+"""Independent solves side by side (:mod:`popbal.numerics.solver_threads`): the mixture preconditioner's groups,
+the intruder's sizes and the transient's two resolutions.
 
-Each group's factorisation and solve, and each size's solve, is the same computation whichever thread runs it, so
+Each group's factorisation and solve, each size's solve and each run, is the same computation whichever thread runs it, so
 the answers are the same on one thread and on two; the budget is round-off (1e-12 relative to the largest entry),
 not bit equality. The threads must really be used where the work is large enough, and not below
 :data:`~popbal.numerics.solver_threads.THREADED_UNKNOWNS`; a task on the pool runs its own tasks in turn.
@@ -24,6 +24,7 @@ from popbal.numerics import solver_threads as solver_threads_module
 from popbal.numerics.solver_threads import THREADED_UNKNOWNS, map_in_threads, solver_threads
 from popbal.numerics.sparse_lu import OrderedLU
 from popbal.solvers import steady as steady_module
+from popbal.solvers import transient as transient_module
 
 
 def _thread_names(items: list[int], unknowns: int, threads: int) -> set[str]:
@@ -116,3 +117,28 @@ def test_the_intruder_sizes_solved_side_by_side_are_those_solved_in_turn(monkeyp
     assert [g.shape for g in one.grids] == [g.shape for g in two.grids]
     assert [e.relative_width for e in one.estimates] == pytest.approx([e.relative_width for e in two.estimates], rel=1e-9)
     assert np.all(two.solve_time > 0) and two.total_probability() == pytest.approx(1.0, abs=1e-12)
+
+
+def test_the_transient_estimate_runs_beside_the_answer(monkeypatch: pytest.MonkeyPatch) -> None:
+    """``evolve_intruder``'s second run (its error estimate) beside the answer's: on the pool with two threads, the
+    same snapshots and estimates as in turn (round-off)."""
+    field = popbal.perpetual_avalanche((31, 6))
+    names: list[str] = []
+    evolve_on = transient_module._evolve_on
+
+    def recorded(*args, **kwargs):
+        names.append(threading.current_thread().name)
+        return evolve_on(*args, **kwargs)
+
+    monkeypatch.setattr(transient_module, "_evolve_on", recorded)
+    runs = {}
+    for threads in (1, 2):
+        monkeypatch.setattr(solver_threads_module, "solver_threads", lambda threads=threads: threads)
+        names.clear()
+        runs[threads] = popbal.evolve_intruder(field, 2.1, 2.0, dt=0.1, n_snapshots=3)
+        assert len(names) == 2 and all(name.startswith("popbal-solve") for name in names) == (threads == 2)
+    one, two = runs[1], runs[2]
+    assert np.max(np.abs(one.densities - two.densities)) <= 1e-12 * np.max(one.densities)
+    first, second = one.snapshot_estimates, two.snapshot_estimates
+    assert len(second) == len(two.times) - 1 and all(np.isfinite(e.l1) and e.l1 > 0 for e in second)
+    assert [e.l1 for e in first] == pytest.approx([e.l1 for e in second], rel=1e-9)

@@ -15,9 +15,11 @@ groups differ), interleaved so that the host's drift touches both alike:
    settings (the groups' arithmetic does not depend on the thread, so it is round-off);
 3. ``steady_intruder`` of the five sizes of the paper's figure 3 (:data:`INTRUDER_SIZES`) on the default field and on
    the specification model's field, whose sizes :func:`popbal.steady_intruder` solves side by side: wall and CPU
-   time, median and range of :data:`INTRUDER_REPEATS`, and the largest difference of the densities.
+   time, median and range of :data:`INTRUDER_REPEATS`, and the largest difference of the densities;
+4. ``evolve_intruder(default_field(), 4.9, 10 s, dt=0.05 s)``, whose error estimate's second run goes beside the
+   answer's: the same measures.
 
-Run: ``python validation/bench_solver_threads.py [--classes 16,64] [--conditions TEXT]`` (about 6 minutes on 2
+Run: ``python validation/bench_solver_threads.py [--classes 16,64] [--conditions TEXT]`` (about 7 minutes on 2
 cores). Writes ``validation/results/bench_solver_threads.md``.
 """
 
@@ -166,6 +168,29 @@ def intruder_rows() -> list[str]:
     return rows
 
 
+def evolution_rows() -> list[str]:
+    """``evolve_intruder`` with its error estimate in both settings, interleaved."""
+    field = popbal.default_field()
+    times: dict[str, dict[str, list[float]]] = {name: {"wall": [], "cpu": []} for name in _settings()}
+    answers = {}
+    try:
+        for _ in range(INTRUDER_REPEATS):
+            for name, count in _settings().items():
+                solver_threads.solver_threads = count
+                start, cpu = time.perf_counter(), time.process_time()
+                answers[name] = popbal.evolve_intruder(field, 4.9, 10.0, dt=0.05)
+                times[name]["wall"].append(time.perf_counter() - start)
+                times[name]["cpu"].append(time.process_time() - cpu)
+    finally:
+        solver_threads.solver_threads = THREADED
+    first = next(iter(answers.values()))
+    rows = []
+    for name, entry in times.items():
+        difference = float(np.abs(answers[name].densities - first.densities).max() / np.abs(first.densities).max())
+        rows.append(f"| default field | {name} | {_spread(entry['wall'])} | {_spread(entry['cpu'])} | {difference:.1e} |")
+    return rows
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--classes", default="16,64", help="class counts of the default call, comma-separated")
@@ -175,7 +200,7 @@ def main(argv: list[str] | None = None) -> None:
     start, load = time.perf_counter(), os.getloadavg()[0]
     steady_mixture(popbal.perpetual_avalanche((31, 6)), size_classes(lognormal=(1.0, 0.3), n=4))  # compiled kernels loaded
     lines = [
-        "# Independent solves on one thread or side by side: the mixture preconditioner's groups, the intruder's sizes",
+        "# Independent solves on one thread or side by side: the mixture preconditioner's groups, the intruder's sizes and runs",
         "",
         f"Measured by `validation/bench_solver_threads.py` (method in its docstring) on {os.cpu_count()} cores"
         f"{f' ({args.conditions})' if args.conditions else ''}, load average {load:.1f} at the start. Default field "
@@ -208,6 +233,15 @@ def main(argv: list[str] | None = None) -> None:
     ]
     lines += intruder_rows()
     print("\n".join(lines[-4:]), flush=True)
+    lines += [
+        "",
+        f"## `evolve_intruder(default_field(), 4.9, 10.0, dt=0.05)` with its estimate (median and range of {INTRUDER_REPEATS}, interleaved)",
+        "",
+        "| field | setting | wall (s) | CPU (s) | max rel. difference of the snapshots |",
+        "|---|---|---|---|---|",
+    ]
+    lines += evolution_rows()
+    print("\n".join(lines[-2:]), flush=True)
     lines += [
         "",
         "The preconditioner parts are the fine grid's (the estimate's coarser solve is in the wall and CPU times); CPU time "

@@ -274,7 +274,7 @@ STUDIES: tuple[Study, ...] = (
         "bench_solver_threads",
         ("validation/bench_solver_threads.py",),
         _results("bench_solver_threads.md"),
-        runtime="about 6 minutes (docstring)",
+        runtime="about 7 minutes (docstring)",
     ),
     Study("mixture_accuracy", ("validation/mixture_accuracy.py",), _results("mixture_accuracy.md"), runtime="about 6 min (docstring)"),
     Study("mixture_adaptive", ("validation/mixture_adaptive.py",), _results("mixture_adaptive.md"), runtime="about 15 min (docstring)"),

@@ -6,7 +6,8 @@ are held at one thread inside popbal's solves, :mod:`popbal.threads`):
 * the mixture's preconditioner factorises and solves one own-class operator per group of classes
   (:class:`popbal.mixture.linear.ClassPreconditioner`; the face loops below
   :data:`popbal.mixture.kernels.PARALLEL_FACE_CLASSES` run serially);
-* :func:`popbal.steady_intruder` solves each size ratio on a grid of its own.
+* :func:`popbal.steady_intruder` solves each size ratio on a grid of its own;
+* :func:`popbal.evolve_intruder` runs its error estimate's second resolution beside the answer's.
 
 :func:`map_in_threads` runs such tasks on a pool of :func:`solver_threads` threads, created on first use
 and kept for the process (its threads never exit while the factors they made are in use). A task that

@@ -26,6 +26,7 @@ from popbal.numerics.accuracy import ErrorEstimate, richardson_estimate, second_
 from popbal.numerics.corrected import CappedCorrection
 from popbal.numerics.refresh import correction_is_stale
 from popbal.numerics.results import SegregationResult, SolveInfo
+from popbal.numerics.solver_threads import map_in_threads
 from popbal.numerics.sparse_lu import OrderedLU
 from popbal.operator.schemes import CorrectedScheme, SolutionScheme, solution_scheme
 from popbal.operator.transport import IntruderTransport
@@ -243,7 +244,8 @@ def evolve_intruder(
         on the solution grid twice as coarse (on masked beds, twice as fine):
         :func:`popbal.numerics.accuracy.richardson_estimate`, order 2 for the corrected
         scheme, 1 for exponential fitting. The time-stepping error (first order in
-        Δt) is not included.
+        Δt) is not included. The two runs go side by side on the cores
+        (:mod:`popbal.numerics.solver_threads`).
     n_snapshots : int
         Number of stored, equally spaced snapshots (≥ 2, including t = 0 and ``t_end``).
     progress : bool
@@ -272,16 +274,19 @@ def evolve_intruder(
     step = t_end / n_steps
     snapshot_steps = np.unique(np.linspace(0, n_steps, int(n_snapshots)).round().astype(int))
     stepping = dict(size_ratio=size_ratio, params=params, scheme=scheme, n_steps=n_steps, step=step, snapshot_steps=snapshot_steps)
-    native, mass_error, run = _evolve_on(solution_field, start_density, field.grid, progress=progress, **stepping)
+    # the estimate's second run beside the answer's (:mod:`popbal.numerics.solver_threads`)
+    other_field, which = second_resolution_field(solution_field) if estimate_error else (None, None)
+    runs = [(solution_field, progress)] + ([(other_field, False)] if other_field is not None else [])
+    outcomes = map_in_threads(lambda task: _evolve_on(task[0], start_density, field.grid, progress=task[1], **stepping), runs)
+    native, mass_error, run = outcomes[0]
     grid = solution_field.grid
     if refinement > 1:
         densities = np.array([remap_density(d, grid.x_edges, grid.z_edges, field.grid.x_edges, field.grid.z_edges) for d in native])
     else:
         densities = native
     estimates: list[ErrorEstimate] = []
-    if estimate_error:
-        other_field, which = second_resolution_field(solution_field)
-        other, _, _ = _evolve_on(other_field, start_density, field.grid, progress=False, **stepping)
+    if other_field is not None:
+        other = outcomes[1][0]
         order = scheme.order
         pairs = [(grid, native[i], other_field.grid, other[i]) for i in range(1, len(native))]
         estimates = [
