@@ -27,7 +27,20 @@ from popbal.solvers import steady as steady_module
 from popbal.solvers import transient as transient_module
 
 
-def _thread_names(items: list[int], unknowns: int, threads: int) -> set[str]:
+def _record_threads(monkeypatch: pytest.MonkeyPatch, module: object, name: str) -> list[str]:
+    """``module.name`` wrapped to record the name of every thread that calls it; the list it records into."""
+    names: list[str] = []
+    original = getattr(module, name)
+
+    def recorded(*args, **kwargs):
+        names.append(threading.current_thread().name)
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(module, name, recorded)
+    return names
+
+
+def _thread_names(items: list[int], unknowns: int | None, threads: int) -> set[str]:
     return set(map_in_threads(lambda _: threading.current_thread().name, items, unknowns, threads))
 
 
@@ -64,14 +77,7 @@ def test_the_preconditioner_is_the_same_on_one_thread_and_on_two(monkeypatch: py
     state = newton.exchange.evaluate(phi)
     groups = size_groups(1.0 / newton.exchange.inverse_sizes, PRECONDITIONER_WIDTH)
     assert len(groups) >= 2 and phi.size // len(groups) >= THREADED_UNKNOWNS  # the threads are used
-    names: list[str] = []
-    solve = linear.BorderedClassSolver.solve
-
-    def recorded(self, *args):
-        names.append(threading.current_thread().name)
-        return solve(self, *args)
-
-    monkeypatch.setattr(linear.BorderedClassSolver, "solve", recorded)
+    names = _record_threads(monkeypatch, linear.BorderedClassSolver, "solve")
     rng = np.random.default_rng(3)
     cells, inventories = rng.standard_normal(phi.shape), rng.standard_normal(phi.shape[0])
     answers = []
@@ -98,14 +104,7 @@ def test_the_intruder_sizes_solved_side_by_side_are_those_solved_in_turn(monkeyp
     each size's solve is the same arithmetic whichever thread runs it), each size's own time and grid kept in order."""
     field = popbal.perpetual_avalanche((62, 12))
     sizes = [4.9, 2.1, 1.2]
-    names: list[str] = []
-    adaptive = steady_module.adaptive_steady
-
-    def recorded(*args, **kwargs):
-        names.append(threading.current_thread().name)
-        return adaptive(*args, **kwargs)
-
-    monkeypatch.setattr(steady_module, "adaptive_steady", recorded)
+    names = _record_threads(monkeypatch, steady_module, "adaptive_steady")
     results = {}
     for threads in (1, 2):
         monkeypatch.setattr(solver_threads_module, "solver_threads", lambda threads=threads: threads)
@@ -123,14 +122,7 @@ def test_the_transient_estimate_runs_beside_the_answer(monkeypatch: pytest.Monke
     """``evolve_intruder``'s second run (its error estimate) beside the answer's: on the pool with two threads, the
     same snapshots and estimates as in turn (round-off)."""
     field = popbal.perpetual_avalanche((31, 6))
-    names: list[str] = []
-    evolve_on = transient_module._evolve_on
-
-    def recorded(*args, **kwargs):
-        names.append(threading.current_thread().name)
-        return evolve_on(*args, **kwargs)
-
-    monkeypatch.setattr(transient_module, "_evolve_on", recorded)
+    names = _record_threads(monkeypatch, transient_module, "_evolve_on")
     runs = {}
     for threads in (1, 2):
         monkeypatch.setattr(solver_threads_module, "solver_threads", lambda threads=threads: threads)

@@ -30,6 +30,7 @@ import os
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from provenance import add_conditions_argument, provenance, with_provenance_line
@@ -138,39 +139,9 @@ def call_rows(n_classes: int) -> list[str]:
     return rows
 
 
-def intruder_rows() -> list[str]:
-    """``steady_intruder`` of :data:`INTRUDER_SIZES` in both settings, interleaved, on two fields."""
-    fields = {
-        "default field": (popbal.default_field(), {}),
-        "specification model": (
-            popbal.perpetual_avalanche((248, 50), **SPECIFICATION_PRESSURE),
-            {"segregation": popbal.KineticStressSegregation("lower")},
-        ),
-    }
-    rows = []
-    for label, (field, model) in fields.items():
-        times: dict[str, dict[str, list[float]]] = {name: {"wall": [], "cpu": []} for name in _settings()}
-        answers = {}
-        try:
-            for _ in range(INTRUDER_REPEATS):
-                for name, count in _settings().items():
-                    solver_threads.solver_threads = count
-                    start, cpu = time.perf_counter(), time.process_time()
-                    answers[name] = popbal.steady_intruder(field, INTRUDER_SIZES, **model)
-                    times[name]["wall"].append(time.perf_counter() - start)
-                    times[name]["cpu"].append(time.process_time() - cpu)
-        finally:
-            solver_threads.solver_threads = THREADED
-        first = next(iter(answers.values()))
-        for name, entry in times.items():
-            difference = float(np.abs(answers[name].density - first.density).max() / np.abs(first.density).max())
-            rows.append(f"| {label} | {name} | {_spread(entry['wall'])} | {_spread(entry['cpu'])} | {difference:.1e} |")
-    return rows
-
-
-def evolution_rows() -> list[str]:
-    """``evolve_intruder`` with its error estimate in both settings, interleaved."""
-    field = popbal.default_field()
+def _timed_rows(label: str, run: Callable[[], Any], values: Callable[[Any], np.ndarray]) -> list[str]:
+    """``run()`` in both settings, interleaved, :data:`INTRUDER_REPEATS` times: rows of the median and range of wall and
+    CPU time, and the largest difference of ``values(answer)`` from the first setting's, relative to its largest."""
     times: dict[str, dict[str, list[float]]] = {name: {"wall": [], "cpu": []} for name in _settings()}
     answers = {}
     try:
@@ -178,17 +149,42 @@ def evolution_rows() -> list[str]:
             for name, count in _settings().items():
                 solver_threads.solver_threads = count
                 start, cpu = time.perf_counter(), time.process_time()
-                answers[name] = popbal.evolve_intruder(field, 4.9, 10.0, dt=0.05)
+                answers[name] = values(run())
                 times[name]["wall"].append(time.perf_counter() - start)
                 times[name]["cpu"].append(time.process_time() - cpu)
     finally:
         solver_threads.solver_threads = THREADED
     first = next(iter(answers.values()))
-    rows = []
-    for name, entry in times.items():
-        difference = float(np.abs(answers[name].densities - first.densities).max() / np.abs(first.densities).max())
-        rows.append(f"| default field | {name} | {_spread(entry['wall'])} | {_spread(entry['cpu'])} | {difference:.1e} |")
-    return rows
+    return [
+        f"| {label} | {name} | {_spread(entry['wall'])} | {_spread(entry['cpu'])} | "
+        f"{float(np.abs(answers[name] - first).max() / np.abs(first).max()):.1e} |"
+        for name, entry in times.items()
+    ]
+
+
+def intruder_rows() -> list[str]:
+    """``steady_intruder`` of :data:`INTRUDER_SIZES` in both settings, interleaved, on two fields."""
+    specification = popbal.perpetual_avalanche((248, 50), **SPECIFICATION_PRESSURE)
+    towards_lower = popbal.KineticStressSegregation("lower")
+    default = popbal.default_field()
+    return _timed_rows(
+        "default field", lambda: popbal.steady_intruder(default, INTRUDER_SIZES), lambda result: result.density
+    ) + _timed_rows(
+        "specification model",
+        lambda: popbal.steady_intruder(specification, INTRUDER_SIZES, segregation=towards_lower),
+        lambda result: result.density,
+    )
+
+
+def evolution_rows() -> list[str]:
+    """``evolve_intruder`` with its error estimate in both settings, interleaved."""
+    field = popbal.default_field()
+    return _timed_rows("default field", lambda: popbal.evolve_intruder(field, 4.9, 10.0, dt=0.05), lambda run: run.densities)
+
+
+def _section(title: str, columns: list[str]) -> list[str]:
+    """A report section's heading and table header."""
+    return ["", f"## {title}", "", "| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -205,41 +201,32 @@ def main(argv: list[str] | None = None) -> None:
         f"Measured by `validation/bench_solver_threads.py` (method in its docstring) on {os.cpu_count()} cores"
         f"{f' ({args.conditions})' if args.conditions else ''}, load average {load:.1f} at the start. Default field "
         "248 × 50, log-normal classes (median 1, σ = 0.3 of ln s).",
-        "",
-        f"## The well-mixed preconditioner (median of {REPEATS})",
-        "",
-        "| classes | groups | setting | factorisation (ms) | application (ms) | max rel. difference |",
-        "|---|---|---|---|---|---|",
     ]
+    lines += _section(
+        f"The well-mixed preconditioner (median of {REPEATS})",
+        ["classes", "groups", "setting", "factorisation (ms)", "application (ms)", "max rel. difference"],
+    )
     for n_classes in sorted(set(counts) | {256}):
         lines += preconditioner_rows(n_classes)
         print("\n".join(lines[-2:]), flush=True)
-    lines += [
-        "",
-        f"## The default call `steady_mixture(default_field(), classes)` (median and range of {CALL_REPEATS}, interleaved)",
-        "",
-        "| classes | setting | wall (s) | CPU (s) | preconditioner solves (s) | factorisations (s) | GMRES | max difference of φ |",
-        "|---|---|---|---|---|---|---|---|",
-    ]
+    lines += _section(
+        f"The default call `steady_mixture(default_field(), classes)` (median and range of {CALL_REPEATS}, interleaved)",
+        ["classes", "setting", "wall (s)", "CPU (s)", "preconditioner solves (s)", "factorisations (s)", "GMRES", "max difference of φ"],
+    )
     for n_classes in counts:
         lines += call_rows(n_classes)
         print("\n".join(lines[-2:]), flush=True)
-    lines += [
-        "",
-        f"## `steady_intruder(field, {list(INTRUDER_SIZES)})` (median and range of {INTRUDER_REPEATS}, interleaved)",
-        "",
-        "| field | setting | wall (s) | CPU (s) | max rel. difference of the densities |",
-        "|---|---|---|---|---|",
-    ]
+    timed = ["field", "setting", "wall (s)", "CPU (s)"]
+    lines += _section(
+        f"`steady_intruder(field, {list(INTRUDER_SIZES)})` (median and range of {INTRUDER_REPEATS}, interleaved)",
+        timed + ["max rel. difference of the densities"],
+    )
     lines += intruder_rows()
     print("\n".join(lines[-4:]), flush=True)
-    lines += [
-        "",
-        f"## `evolve_intruder(default_field(), 4.9, 10.0, dt=0.05)` with its estimate (median and range of {INTRUDER_REPEATS}, interleaved)",
-        "",
-        "| field | setting | wall (s) | CPU (s) | max rel. difference of the snapshots |",
-        "|---|---|---|---|---|",
-    ]
+    lines += _section(
+        f"`evolve_intruder(default_field(), 4.9, 10.0, dt=0.05)` with its estimate (median and range of {INTRUDER_REPEATS}, interleaved)",
+        timed + ["max rel. difference of the snapshots"],
+    )
     lines += evolution_rows()
     print("\n".join(lines[-2:]), flush=True)
     lines += [
