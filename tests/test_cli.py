@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -38,6 +39,8 @@ def test_steady_writes_figure_vtk_and_summary(tmp_path, capsys) -> None:
     assert "numpy" in summary["versions"]
     printed = capsys.readouterr().out
     assert "centroid (x, z)" in printed and "L1 error ≈" in printed
+    # the sizes go side by side, so the call's own wall time is printed beside each size's
+    assert re.search(r"^2 sizes solved in [0-9.]+ s, up to [0-9]+ at a time", printed, flags=re.M)
 
 
 def test_evolve_runs_from_uniform_start(tmp_path) -> None:

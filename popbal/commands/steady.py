@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import time
 from pathlib import Path
 
 from popbal.closures import DEFAULT_CORRELATION_TIME
@@ -20,6 +21,7 @@ from popbal.dem.measured_tau import METADATA_KEY, MeasuredTau, field_measured_ta
 from popbal.errors import InputError
 from popbal.fields.kinematic import KinematicField
 from popbal.io.run_folder import RunFolder, run_folder
+from popbal.numerics.solver_threads import solver_threads
 from popbal.solvers.steady import DEFAULT_ACCURACY, RESOLUTIONS, steady_intruder
 
 
@@ -92,7 +94,9 @@ def run(args: argparse.Namespace) -> int:
             for line in tau_offer(field, args.ratio):
                 print(line)
         model = model_from_arguments(args)
+        start = time.perf_counter()
         result = steady_intruder(field, args.ratio, model=model, accuracy=args.accuracy, resolution=args.resolution)
+        wall = time.perf_counter() - start
         configuration = {
             "command": "steady",
             "size_ratios": list(args.ratio),
@@ -103,6 +107,9 @@ def run(args: argparse.Namespace) -> int:
         metadata = folder_metadata(folder, configuration, field)
         summary = result.write(folder.path, metadata, solution_grids=True)
     _print_sizes(summary)
+    if len(summary["sizes"]) > 1:
+        sizes = len(summary["sizes"])
+        print(f"{sizes} sizes solved in {wall:.2f} s, up to {solver_threads()} at a time (each size's time above is its own)")
     print(
         f"wrote {args.out}/summary.json, {summary['figure']} and {2 * len(summary['sizes'])} VTU files "
         "(each size on the field's grid and on its own solution grid)"
