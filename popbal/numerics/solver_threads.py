@@ -1,6 +1,6 @@
 """Independent sparse solves run side by side on the cores: SuperLU releases the GIL while it factorises and solves.
 
-Two places have independent solves that one core would do in turn while the other idles (the BLAS pools
+Three places have independent solves that one core would do in turn while the other idles (the BLAS pools
 are held at one thread inside popbal's solves, :mod:`popbal.threads`):
 
 * the mixture's preconditioner factorises and solves one own-class operator per group of classes
@@ -12,6 +12,9 @@ are held at one thread inside popbal's solves, :mod:`popbal.threads`):
 :func:`map_in_threads` runs such tasks on a pool of :func:`solver_threads` threads, created on first use
 and kept for the process (its threads never exit while the factors they made are in use). A task that
 itself calls :func:`map_in_threads` runs its tasks in turn: the pool's threads never wait on the pool.
+Each solve still checks its own memory (:data:`popbal.numerics.grid_design.MEMORY_SHARE`, half the available
+memory at the time it starts), so two side by side on 2 cores fit together. Interrupted (Ctrl-C), the call
+stops waiting at once; a solve already running on the pool finishes before the process exits.
 
 The thread count is numba's (``numba.get_num_threads()``: ``NUMBA_NUM_THREADS`` or
 ``numba.set_num_threads`` set it, the core count by default), so one setting limits every compiled
