@@ -55,7 +55,9 @@ from popbal.fitting.law_gradient import FieldGridMisfit
 from popbal.fitting.law_parameters import law_parameters, parameter_value, resolve_parameter
 from popbal.fitting.observations import Observations, observed_probabilities, resample, sample_sizes
 from popbal.numerics.grid_design import DEFAULT_ACCURACY, AccuracyNotReached
+from popbal.numerics.solver_threads import map_in_threads
 from popbal.numerics.stationary import IllConditionedSteadyState
+from popbal.solvers.results import IntruderDensity
 from popbal.solvers.steady import steady_intruder
 
 #: The misfit the optimiser sees at a point whose field-grid solve failed (misfits are at most ~1e3).
@@ -475,14 +477,21 @@ def _per_seed_fits(search: _Search, unit_counts: list[np.ndarray], seeds: list[n
 def _converged_misfits(
     field: KinematicField, ratios: np.ndarray, models: Sequence[SegregationModel], observed: np.ndarray, accuracy: float
 ) -> tuple[np.ndarray, list[dict[str, Any]]]:
-    """KL of the converged solve of every size at the optimum; refused sizes are NaN and listed."""
-    misfits, refused = np.full(ratios.size, np.nan), []
-    for k, (ratio, model) in enumerate(zip(ratios, models)):
+    """KL of the converged solve of every size at the optimum (the sizes side by side,
+    :mod:`popbal.numerics.solver_threads`); refused sizes are NaN and listed."""
+
+    def converged(task: tuple[float, SegregationModel]) -> IntruderDensity | dict[str, Any]:
+        ratio, model = task
         try:
-            result = steady_intruder(field, float(ratio), model=model, accuracy=accuracy)
+            return steady_intruder(field, float(ratio), model=model, accuracy=accuracy)
         except (AccuracyNotReached, IllConditionedSteadyState) as error:
-            refused.append({"size_ratio": float(ratio), "reason": str(error)})
+            return {"size_ratio": float(ratio), "reason": str(error)}
+
+    misfits, refused = np.full(ratios.size, np.nan), []
+    for k, outcome in enumerate(map_in_threads(converged, list(zip(ratios, models)))):
+        if isinstance(outcome, dict):
+            refused.append(outcome)
             continue
-        model_probabilities = density_probabilities(field.grid, result.density_xzs)[:, 0]
+        model_probabilities = density_probabilities(field.grid, outcome.density_xzs)[:, 0]
         misfits[k] = float(np.sum(rel_entr(observed[:, k], np.maximum(model_probabilities, np.finfo(float).tiny))))
     return misfits, refused

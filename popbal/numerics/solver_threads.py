@@ -1,13 +1,14 @@
 """Independent sparse solves run side by side on the cores: SuperLU releases the GIL while it factorises and solves.
 
-Three places have independent solves that one core would do in turn while the other idles (the BLAS pools
-are held at one thread inside popbal's solves, :mod:`popbal.threads`):
+These are independent solves that one core would do in turn while the other idles (the BLAS pools are held
+at one thread inside popbal's solves, :mod:`popbal.threads`):
 
 * the mixture's preconditioner factorises and solves one own-class operator per group of classes
   (:class:`popbal.mixture.linear.ClassPreconditioner`; the face loops below
   :data:`popbal.mixture.kernels.PARALLEL_FACE_CLASSES` run serially);
 * :func:`popbal.steady_intruder` solves each size ratio on a grid of its own;
-* :func:`popbal.evolve_intruder` runs its error estimate's second resolution beside the answer's.
+* :func:`popbal.evolve_intruder` runs its error estimate's second resolution beside the answer's;
+* :func:`popbal.fit_law` checks its optimum with a converged solve of every size, each with its own model.
 
 :func:`map_in_threads` runs such tasks on a pool of :func:`solver_threads` threads, created on first use
 and kept for the process (its threads never exit while the factors they made are in use). A task that
