@@ -28,7 +28,7 @@ from __future__ import annotations
 import argparse
 import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -60,6 +60,23 @@ def _settings() -> dict[str, Callable[[], int]]:
     return {f"{THREADED()} threads (default)": THREADED, "1 thread": lambda: 1}
 
 
+def _interleaved(repeats: int) -> Iterator[str]:
+    """The settings' names, ``repeats`` times in turn, each one's thread count in force while the caller runs it;
+    the library's own restored at the end."""
+    try:
+        for _ in range(repeats):
+            for name, count in _settings().items():
+                solver_threads.solver_threads = count
+                yield name
+    finally:
+        solver_threads.solver_threads = THREADED
+
+
+def _difference(answer: np.ndarray, first: np.ndarray) -> float:
+    """Largest difference of ``answer`` from ``first``, relative to ``first``'s largest value."""
+    return float(np.abs(answer - first).max() / np.abs(first).max())
+
+
 @limited_threads
 def preconditioner_rows(n_classes: int) -> list[str]:
     """Median factorisation and application times of the well-mixed preconditioner in both settings."""
@@ -73,27 +90,19 @@ def preconditioner_rows(n_classes: int) -> list[str]:
     factorise: dict[str, list[float]] = {name: [] for name in _settings()}
     apply: dict[str, list[float]] = {name: [] for name in _settings()}
     answers = {}
-    try:
-        for _ in range(REPEATS):
-            for name, count in _settings().items():
-                solver_threads.solver_threads = count
-                start = time.perf_counter()
-                made = ClassPreconditioner(ClassMatrices(geometry), state, 0.0, [OrderedLU() for _ in groups], groups)
-                factorise[name].append(time.perf_counter() - start)
-                start = time.perf_counter()
-                answers[name] = made.apply(cells, inventories)[0]
-                apply[name].append(time.perf_counter() - start)
-    finally:
-        solver_threads.solver_threads = THREADED
+    for name in _interleaved(REPEATS):
+        start = time.perf_counter()
+        made = ClassPreconditioner(ClassMatrices(geometry), state, 0.0, [OrderedLU() for _ in groups], groups)
+        factorise[name].append(time.perf_counter() - start)
+        start = time.perf_counter()
+        answers[name] = made.apply(cells, inventories)[0]
+        apply[name].append(time.perf_counter() - start)
     first = next(iter(answers.values()))
-    rows = []
-    for name in _settings():
-        difference = float(np.abs(answers[name] - first).max() / np.abs(first).max())
-        rows.append(
-            f"| {n_classes} | {len(groups)} | {name} | {1e3 * np.median(factorise[name]):.0f} | "
-            f"{1e3 * np.median(apply[name]):.1f} | {difference:.1e} |"
-        )
-    return rows
+    return [
+        f"| {n_classes} | {len(groups)} | {name} | {1e3 * np.median(factorise[name]):.0f} | "
+        f"{1e3 * np.median(apply[name]):.1f} | {_difference(answers[name], first):.1e} |"
+        for name in _settings()
+    ]
 
 
 def _call(n_classes: int) -> tuple[MixtureState, float, float]:
@@ -110,24 +119,18 @@ def call_rows(n_classes: int) -> list[str]:
     """The default call in both settings, interleaved: medians and ranges, and the answers' difference."""
     records: dict[str, dict[str, list[float]]] = {name: {} for name in _settings()}
     answers: dict[str, MixtureState] = {}
-    try:
-        for _ in range(CALL_REPEATS):
-            for name, count in _settings().items():
-                solver_threads.solver_threads = count
-                state, wall, cpu = _call(n_classes)
-                timings = state.info["timings"]
-                entry = records[name]
-                for key, value in (
-                    ("wall", wall),
-                    ("cpu", cpu),
-                    ("solves", timings["preconditioner_solves"]),
-                    ("factorisations", timings["factorisation"]),
-                    ("gmres", float(state.info["krylov_iterations"])),
-                ):
-                    entry.setdefault(key, []).append(value)
-                answers[name] = state
-    finally:
-        solver_threads.solver_threads = THREADED
+    for name in _interleaved(CALL_REPEATS):
+        state, wall, cpu = _call(n_classes)
+        timings = state.info["timings"]
+        for key, value in (
+            ("wall", wall),
+            ("cpu", cpu),
+            ("solves", timings["preconditioner_solves"]),
+            ("factorisations", timings["factorisation"]),
+            ("gmres", float(state.info["krylov_iterations"])),
+        ):
+            records[name].setdefault(key, []).append(value)
+        answers[name] = state
     first = next(iter(answers.values()))
     rows = []
     for name, entry in records.items():
@@ -144,20 +147,14 @@ def _timed_rows(label: str, run: Callable[[], Any], values: Callable[[Any], np.n
     CPU time, and the largest difference of ``values(answer)`` from the first setting's, relative to its largest."""
     times: dict[str, dict[str, list[float]]] = {name: {"wall": [], "cpu": []} for name in _settings()}
     answers = {}
-    try:
-        for _ in range(INTRUDER_REPEATS):
-            for name, count in _settings().items():
-                solver_threads.solver_threads = count
-                start, cpu = time.perf_counter(), time.process_time()
-                answers[name] = values(run())
-                times[name]["wall"].append(time.perf_counter() - start)
-                times[name]["cpu"].append(time.process_time() - cpu)
-    finally:
-        solver_threads.solver_threads = THREADED
+    for name in _interleaved(INTRUDER_REPEATS):
+        start, cpu = time.perf_counter(), time.process_time()
+        answers[name] = values(run())
+        times[name]["wall"].append(time.perf_counter() - start)
+        times[name]["cpu"].append(time.process_time() - cpu)
     first = next(iter(answers.values()))
     return [
-        f"| {label} | {name} | {_spread(entry['wall'])} | {_spread(entry['cpu'])} | "
-        f"{float(np.abs(answers[name] - first).max() / np.abs(first).max()):.1e} |"
+        f"| {label} | {name} | {_spread(entry['wall'])} | {_spread(entry['cpu'])} | {_difference(answers[name], first):.1e} |"
         for name, entry in times.items()
     ]
 

@@ -35,8 +35,10 @@ import numba
 T = TypeVar("T")
 R = TypeVar("R")
 
-#: Unknowns of one task (cells × classes of a group's solve) from which tasks run on the pool. On the default field's
-#: 3 100-cell coarse grid a group's solve takes about 0.1 ms, comparable to handing it to another thread.
+#: Unknowns of one task (cells × classes of a group's solve) from which tasks run on the pool: the groups of the
+#: default field's 248 × 50 grid (12 400 cells) run there where a group holds two classes or more, those of small grids (the tests'
+#: 10²–10³ cells) stay on the calling thread, where a solve is not much longer than a hand-over to another thread.
+#: A choice, not a measured optimum: ``validation/results/bench_solver_threads.md`` measures the default field only.
 THREADED_UNKNOWNS = 20_000
 
 #: Name prefix of the pool's threads.
