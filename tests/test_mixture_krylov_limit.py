@@ -1,5 +1,9 @@
 """A pseudo-time step whose GMRES does not converge within its limit is retried at a shorter Δt (issue 21).
 
+Where the scheme follows the iterate (the corrected iteration), GMRES of a finite step also gives up at a
+restart where its rate cannot reach the tolerance within the limit (:func:`popbal.mixture.krylov.hopeless`);
+a stagnant restarted GMRES and a convergent one check that rule here.
+
 At τ = 1e-12 s on the default field (a 1 : 2 mixture) the corrected iteration's first step from Δt = 1e6 s spent
 400 GMRES iterations at each of three pseudo-time steps, 5 s of a 12 s solve, before positivity rejected it:
 the class-block preconditioner of the non-negative frozen scheme does not fit the Jacobian at so long a Δt.
@@ -19,6 +23,7 @@ import pytest
 
 import popbal
 from popbal.mixture.arguments import mixture_problem, model_of_call
+from popbal.mixture.krylov import KrylovWorkspace, gmres
 from popbal.mixture.newton import KRYLOV_FAILURE_CUT, MAX_KRYLOV_ITERATIONS, PSEUDO_STEP_KRYLOV_LIMIT, MixtureNewton, steady_newton
 
 #: The test's GMRES "fails" on this many first solves.
@@ -31,9 +36,9 @@ class FailingAtLongSteps(MixtureNewton):
 
     limits: list[tuple[float, int]]
 
-    def update(self, state, equations, inverse_step, rtol, jacobian=None, max_krylov=MAX_KRYLOV_ITERATIONS):
-        self.limits.append((inverse_step, max_krylov))
-        result = super().update(state, equations, inverse_step, rtol, jacobian, max_krylov)
+    def update(self, state, equations, inverse_step, rtol, jacobian=None, max_krylov=MAX_KRYLOV_ITERATIONS, stop_when_stagnant=False):
+        self.limits.append((inverse_step, max_krylov, stop_when_stagnant))
+        result = super().update(state, equations, inverse_step, rtol, jacobian, max_krylov, stop_when_stagnant)
         if len(self.limits) <= FAILURES:
             self.converged = False
         return result
@@ -55,8 +60,52 @@ def test_a_step_whose_gmres_fails_is_retried_at_a_shorter_step_and_gives_the_sam
     # 1e4 → 625 → 39 s: two failures before the first step is taken
     assert report.krylov_failures == FAILURES and report.rejected >= FAILURES
     assert report.history[0]["dt"] == pytest.approx(INITIAL_STEP * KRYLOV_FAILURE_CUT**FAILURES, rel=1e-12)
-    assert all(limit == (PSEUDO_STEP_KRYLOV_LIMIT if inverse > 0.0 else MAX_KRYLOV_ITERATIONS) for inverse, limit in failing.limits)
+    # finite steps get the short limit; a fixed scheme's GMRES runs it out (it is not stopped when stagnant)
+    assert all(
+        limit == (PSEUDO_STEP_KRYLOV_LIMIT if inverse > 0.0 else MAX_KRYLOV_ITERATIONS) and not stagnant
+        for inverse, limit, stagnant in failing.limits
+    )
     assert np.max(np.abs(iterate.phi - reference.phi)) < 1e-9
     assert np.max(np.abs(iterate.phi.sum(axis=0) - 1.0)) < 1e-12
     assert np.max(np.abs(iterate.phi @ geometry.volume / failing.inventories - 1.0)) < 1e-12
     assert iterate.phi.min() >= 0.0
+
+
+class Unchanged:
+    """A :class:`popbal.mixture.newton.Refresh` that leaves the scheme as it is."""
+
+    converged = False
+
+    def __call__(self, iterate):
+        return iterate, iterate.state
+
+
+def test_where_the_scheme_follows_the_iterate_a_stagnant_gmres_at_finite_steps_gives_up() -> None:
+    _, _, phi, plain = _problem()
+    recording = FailingAtLongSteps(plain.exchange, plain.inventories)
+    recording.limits = []
+    steady_newton(recording, phi, initial_step=INITIAL_STEP, residual_tolerance=1e-12, max_iterations=200, refresh=Unchanged())
+    assert any(inverse == 0.0 for inverse, _, _ in recording.limits)
+    assert all(stagnant == (inverse > 0.0) for inverse, _, stagnant in recording.limits)
+
+
+def _shift(n: int):
+    """The cyclic shift of n entries: restarted GMRES with fewer than n basis vectors makes no progress on it."""
+    return lambda v: np.roll(v, 1)
+
+
+def test_a_stagnant_gmres_gives_up_after_its_first_cycle_and_a_convergent_one_runs_on() -> None:
+    rhs = np.zeros(50)
+    rhs[0] = 1.0
+    workspace = KrylovWorkspace(5)
+    _, stagnant = gmres(_shift(50), rhs, np.zeros(50), 1e-6, 100, workspace, stop_when_stagnant=True)
+    _, patient = gmres(_shift(50), rhs, np.zeros(50), 1e-6, 100, workspace)
+    assert (stagnant.iterations, stagnant.converged) == (5, False)
+    assert (patient.iterations, patient.converged) == (100, False)
+    # a well-conditioned system converges across restarts: giving up early changes nothing there
+    diagonal = np.linspace(1.0, 3.0, 50)
+    (y1, r1), (y2, r2) = (
+        gmres(lambda v: diagonal * v, np.ones(50), np.zeros(50), 1e-10, 100, workspace, stop_when_stagnant=flag) for flag in (True, False)
+    )
+    assert r1.converged and r2.converged and r1.iterations == r2.iterations > 5
+    assert np.max(np.abs(diagonal * y1 - 1.0)) <= 1e-10 * np.sqrt(50)

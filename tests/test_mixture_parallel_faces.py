@@ -1,21 +1,23 @@
-"""The mixture's face loops give the same exchange in parallel blocks as in one serial pass (issue 21).
+"""The mixture's face loops give the same exchange in face ranges side by side as in one serial pass (issue 21).
 
-:func:`popbal.mixture.kernels.exchange_faces` and :func:`~popbal.mixture.kernels.jacobian_product` run their
-faces in parallel blocks from :data:`~popbal.mixture.kernels.PARALLEL_FACE_CLASSES` face-class pairs on, and
-add the faces' flows into the cells in one serial pass. Here the threshold is moved so that the same small
-problem (about 1 500 faces: three blocks) runs both ways. Round-off budget: the sums run in the same order
-both ways, so only a compiler's different contraction of the two compiled loops could separate them: 1e-13
-relative to each array's largest entry.
+:func:`popbal.mixture.kernels.exchange_faces` and :func:`~popbal.mixture.kernels.jacobian_product` split their
+faces into ranges that run on the solver threads where a range holds
+:data:`~popbal.numerics.solver_threads.THREADED_UNKNOWNS` face-class pairs, and add the faces' flows into the
+cells in one serial pass. Here the threshold is moved so that the same small problem (about 1 500 faces) runs
+both ways. Round-off budget: each face's arithmetic and the sums are the same both ways, so only a compiler's
+different contraction of the loops could separate them: 1e-13 relative to each array's largest entry.
 """
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 import pytest
 
 import popbal
 from popbal.mixture import kernels
 from popbal.mixture.arguments import mixture_problem, model_of_call
+from popbal.numerics.solver_threads import map_in_threads
 
 BUDGET = 1e-13
 
@@ -33,15 +35,34 @@ def _close(parallel: np.ndarray, serial: np.ndarray) -> bool:
     return bool(np.max(np.abs(parallel - serial)) <= BUDGET * max(np.max(np.abs(serial)), np.finfo(float).tiny))
 
 
-def test_parallel_blocks_give_the_serial_exchange_and_jacobian(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_face_ranges_side_by_side_give_the_serial_exchange_and_jacobian(monkeypatch: pytest.MonkeyPatch) -> None:
     exchange, phi, rng = _exchange_and_state()
     x = rng.standard_normal(phi.shape)
-    assert exchange.geometry.n_faces > 2 * kernels.FACE_BLOCK
+    before, threads = numba.get_num_threads(), min(2, numba.config.NUMBA_NUM_THREADS)
+    numba.set_num_threads(threads)
+    ranges: list[list[tuple[int, int]]] = []
+
+    def recorded(function, items, *args, **kwargs):
+        ranges.append(list(items))
+        return map_in_threads(function, items, *args, **kwargs)
+
+    monkeypatch.setattr(kernels, "map_in_threads", recorded)
     results = {}
-    for name, threshold in (("serial", np.iinfo(np.int64).max), ("parallel", 0)):
-        monkeypatch.setattr(kernels, "PARALLEL_FACE_CLASSES", threshold)
-        state = exchange.evaluate(phi)
-        results[name] = (state, exchange.jacobian_product(state, x))
+    try:
+        for name, threshold in (("serial", np.iinfo(np.int64).max), ("parallel", 0)):
+            monkeypatch.setattr(kernels, "THREADED_UNKNOWNS", threshold)
+            ranges.clear()
+            state = exchange.evaluate(phi)
+            results[name] = (state, exchange.jacobian_product(state, x))
+            # every face in exactly one range, in order: one range serially, two per thread side by side
+            n_faces = exchange.geometry.n_faces
+            assert len(ranges) == 2
+            assert all(spans[0][0] == 0 and spans[-1][1] == n_faces for spans in ranges)
+            assert all(a[1] == b[0] for spans in ranges for a, b in zip(spans[:-1], spans[1:]))
+            side_by_side = name == "parallel" and threads > 1
+            assert {len(spans) for spans in ranges} == {threads * kernels.RANGES_PER_THREAD if side_by_side else 1}
+    finally:
+        numba.set_num_threads(before)
     serial, parallel = results["serial"], results["parallel"]
     for field in ("drift", "a", "b", "flux_drift", "mu_lower", "mu_upper", "balance", "residual", "gross"):
         assert _close(getattr(parallel[0], field), getattr(serial[0], field)), field

@@ -9,6 +9,7 @@ import popbal
 from popbal import IntruderTransport, SegregationModel, perpetual_avalanche
 from popbal.operator import bernoulli, face_coefficients
 from popbal.operator.kernels import density_rate
+from popbal.operator.scharfetter_gummel import fitted_coefficients
 
 
 def test_bernoulli_is_accurate_and_never_overflows() -> None:
@@ -20,6 +21,33 @@ def test_bernoulli_is_accurate_and_never_overflows() -> None:
     assert np.all(np.isfinite(bernoulli(x))) and np.all(bernoulli(x) >= 0)
     # B(−x) − B(x) = x: the flux of a uniform density is pure advection
     np.testing.assert_allclose(bernoulli(-x) - bernoulli(x), x, rtol=1e-14, atol=1e-15)  # cancellation near 0
+
+
+def test_fitted_coefficients_agree_with_each_bernoulli_evaluated_on_its_own() -> None:
+    """``fitted_face`` evaluates one exponential and takes the other coefficient as ``B(|x|) + |x|``.
+
+    Reference: each of ``B(−x)``, ``B(x)`` and ``B'(x)`` evaluated on its own, as numpy's ``x / expm1(x)``
+    and the quotient rule, across the fitted range ``|x| ≤ 700``. Budget 4 ulp (relative 1e-15) on a and b,
+    whose two roundings differ by the addition; 1e-12 relative to 1 on the slope terms (the code's series
+    stops at x⁵ below |x| = 0.01, 1e-16 off there).
+    """
+    spacing, diffusivity = 0.01, 2e-3
+    velocity = np.concatenate((-np.logspace(-9, np.log10(700), 400), [0.0], np.logspace(-9, np.log10(700), 400))) * diffusivity / spacing
+    x = velocity * spacing / diffusivity  # the Péclet number as the code rounds it (e^x amplifies its rounding |x|-fold)
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+        direct = np.where(x == 0, 1.0, x / np.expm1(x))
+        reflected = np.where(x == 0, 1.0, -x / np.expm1(-x))
+        # B'(x): the quotient rule, and below |x| = 0.1 (where it cancels) the series of the Bernoulli numbers
+        series = -0.5 + x / 6 - x**3 / 180 + x**5 / 5040 - x**7 / 151200
+        slope = np.where(np.abs(x) < 0.1, series, (np.expm1(x) - x * np.exp(x)) / np.expm1(x) ** 2)
+    coefficients = fitted_coefficients(velocity, np.full(x.size, diffusivity), np.full(x.size, spacing))
+    scale = diffusivity / spacing
+    finite = np.isfinite(slope)
+    np.testing.assert_allclose(coefficients.a, scale * reflected, rtol=1e-15, atol=0)
+    np.testing.assert_allclose(coefficients.b, scale * direct, rtol=1e-15, atol=0)
+    np.testing.assert_allclose(coefficients.da_dv[finite], 1.0 + slope[finite], rtol=0, atol=1e-12)
+    d_dD = (direct - x * slope) / spacing
+    assert np.all(np.abs(coefficients.d_dD - d_dD)[finite] * spacing <= 1e-12 * (1.0 + np.abs(x[finite])))
 
 
 def test_fick_coefficients_carry_a_uniform_density_exactly(rng: np.random.Generator) -> None:

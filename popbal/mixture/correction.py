@@ -383,6 +383,7 @@ def corrected_newton(
         return _picard(newton, iterate, solve, report, residual_tolerance, tolerance, max_steps, cap, progress, contraction_floor)
     refresh = CorrectedRefresh(newton, cap, linearise=method == "newton", tolerance=tolerance)
     steps = min(max_iterations, CORRECTED_NEWTON_STEPS) if method == "newton" else max_iterations
+    krylov_before = newton.krylov_iterations
     try:
         iterate = solve(
             iterate, residual_tolerance, steps, refresh=refresh, polish=False, progress=progress, forcing=CORRECTED_FORCING,
@@ -392,6 +393,7 @@ def corrected_newton(
         if refresh.last is None or method != "newton":
             raise
         report.newton_iterations = report.steps = len(refresh.history)
+        report.krylov_iterations += newton.krylov_iterations - krylov_before  # the stalled Newton solve's, which it did not report
         report.method = "newton, then picard"
         return _picard(newton, refresh.last, solve, report, residual_tolerance, tolerance, max_steps, cap, progress, contraction_floor)
     report.steps = report.newton_iterations

@@ -14,31 +14,33 @@ coefficients are the ``fick`` ones of the face diffusivity ``D_f`` scaled by
 :func:`mixture_rate` (py-pde's explicit path) share :func:`face_drift`.
 
 The Newton path's two face loops (:func:`exchange_faces`, :func:`jacobian_product`)
-work through blocks of :data:`FACE_BLOCK` faces, in parallel on numba's threads
-(which popbal's BLAS limit leaves alone) from :data:`PARALLEL_FACE_CLASSES`
-face-class pairs on: each face writes its own rows of face-by-class arrays, and one
+split their faces into ranges that run side by side on popbal's solver threads
+(:func:`popbal.numerics.solver_threads.map_in_threads`; the compiled loops release the GIL)
+where a range holds at least :data:`~popbal.numerics.solver_threads.THREADED_UNKNOWNS`
+face-class pairs: each face writes its own rows of face-by-class arrays, and one
 serial pass (:func:`_gather_faces`) adds them into the cells in face order, so the
-result is the same whether the blocks ran in parallel or not.
+result is the same whether the ranges ran side by side or not.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import TypeVar
+
 import numba
 import numpy as np
 
+from popbal.numerics.solver_threads import THREADED_UNKNOWNS, map_in_threads, solver_threads
 from popbal.operator.scharfetter_gummel import fitted_face
+
+R = TypeVar("R")
 
 _EPS = float(np.finfo(float).eps)
 #: Largest number of safeguarded Newton iterations for the common drift of a face.
 MAX_DRIFT_ITERATIONS = 200
-#: Faces per block of the Newton path's face loops (each block allocates its own work arrays).
-FACE_BLOCK = 512
-#: Face-class pairs (faces × classes) from which those loops run in parallel. Launching a parallel loop costs
-#: more than a small one takes, and idle OpenMP threads spin after it: with every loop parallel the mixture
-#: steady-state tests (grids of 10²–10³ cells) took 27 s instead of 11 s on 2 cores. On the default field
-#: (24 600 faces) 64 classes (1.6 M pairs) took 26 s instead of 35 s; 16 classes (0.39 M pairs) gained 0.6 s
-#: of 8.4 s in these loops and nothing overall.
-PARALLEL_FACE_CLASSES = 500_000
+#: Face ranges per solver thread of the Newton path's face loops: more ranges than threads even out faces whose
+#: common drift takes more Newton iterations than others'.
+RANGES_PER_THREAD = 2
 
 
 @numba.njit(cache=True)
@@ -175,31 +177,34 @@ def exchange_faces(
         extra_upper, guess,
     )  # fmt: skip
     outputs = (drift, a_out, b_out, flux_drift, mu_lower, mu_upper, balance, flows, gross_faces)
-    loop = _exchange_parallel if n_faces * n >= PARALLEL_FACE_CLASSES else _exchange_serial
-    failed = loop(inputs, outputs)
+    failed = sum(on_face_ranges(lambda first, last: _exchange_block(first, last, inputs, outputs), n_faces, n))
     _gather_faces(flows, lower, upper, residual)
     _sum_faces(gross_faces, gross)
     return failed
 
 
-@numba.njit(cache=True)
-def _exchange_serial(inputs: tuple, outputs: tuple) -> int:  # pragma: no cover - compiled
-    """:func:`_exchange_block` over every face."""
-    return _exchange_block(0, inputs[1].size, inputs, outputs)
+def on_face_ranges(loop: Callable[[int, int], R], n_faces: int, n_classes: int) -> list[R]:
+    """``loop(first, last)`` over consecutive ranges of the ``n_faces`` faces, side by side where they are large.
+
+    The faces form :data:`RANGES_PER_THREAD` ranges per solver thread where each range then holds at least
+    :data:`~popbal.numerics.solver_threads.THREADED_UNKNOWNS` face-class pairs (the ranges run on
+    :func:`~popbal.numerics.solver_threads.map_in_threads`), else one range on the calling thread.
+    ``loop`` must release the GIL and write only its own faces' outputs.
+
+    Examples
+    --------
+    >>> on_face_ranges(lambda first, last: (first, last), 10, 1)
+    [(0, 10)]
+    """
+    threads = solver_threads()
+    count = RANGES_PER_THREAD * threads
+    if threads == 1 or n_faces * n_classes < count * THREADED_UNKNOWNS:
+        count = 1
+    bounds = [n_faces * i // count for i in range(count + 1)]
+    return map_in_threads(lambda span: loop(*span), list(zip(bounds[:-1], bounds[1:])))
 
 
-@numba.njit(cache=True, parallel=True)
-def _exchange_parallel(inputs: tuple, outputs: tuple) -> int:  # pragma: no cover - compiled
-    """:func:`_exchange_block` over the blocks of :data:`FACE_BLOCK` faces, in parallel."""
-    n_faces = inputs[1].size
-    n_blocks = (n_faces + FACE_BLOCK - 1) // FACE_BLOCK
-    failures = np.zeros(n_blocks, dtype=np.int64)
-    for block in numba.prange(n_blocks):
-        failures[block] = _exchange_block(block * FACE_BLOCK, min(n_faces, (block + 1) * FACE_BLOCK), inputs, outputs)
-    return failures.sum()
-
-
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _exchange_block(first: int, last: int, inputs: tuple, outputs: tuple) -> int:  # pragma: no cover - compiled
     """:func:`exchange_faces` on faces ``first`` to ``last − 1``: each face's outputs, its flows and gross
     exchange per class (``outputs[-2:]``, (n_faces, N), m²/s) in place of the cell sums; the faces that failed."""
@@ -329,26 +334,11 @@ def jacobian_product(
     """
     flows = np.empty((lower.size, x.shape[0]))
     inputs = (x, lower, upper, length, inverse_sizes, total_lower, total_upper, a, b, flux_drift, mu_lower, mu_upper, balance)
-    loop = _jacobian_parallel if flows.size >= PARALLEL_FACE_CLASSES else _jacobian_serial
-    loop(inputs, flows)
+    on_face_ranges(lambda first, last: _jacobian_block(first, last, inputs, flows), lower.size, x.shape[0])
     _gather_faces(flows, lower, upper, out)
 
 
-@numba.njit(cache=True)
-def _jacobian_serial(inputs: tuple, flows: np.ndarray) -> None:  # pragma: no cover - compiled
-    """:func:`_jacobian_block` over every face."""
-    _jacobian_block(0, flows.shape[0], inputs, flows)
-
-
-@numba.njit(cache=True, parallel=True)
-def _jacobian_parallel(inputs: tuple, flows: np.ndarray) -> None:  # pragma: no cover - compiled
-    """:func:`_jacobian_block` over the blocks of :data:`FACE_BLOCK` faces, in parallel."""
-    n_faces = flows.shape[0]
-    for block in numba.prange((n_faces + FACE_BLOCK - 1) // FACE_BLOCK):
-        _jacobian_block(block * FACE_BLOCK, min(n_faces, (block + 1) * FACE_BLOCK), inputs, flows)
-
-
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _jacobian_block(first: int, last: int, inputs: tuple, flows: np.ndarray) -> None:  # pragma: no cover - compiled
     """:func:`jacobian_product`'s face flows ``length × δflux`` (n_faces, N, m²/s) of faces ``first`` to ``last − 1``."""
     x, lower, upper, length, inverse_sizes, total_lower, total_upper, a, b, flux_drift, mu_lower, mu_upper, balance = inputs

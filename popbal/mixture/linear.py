@@ -257,13 +257,14 @@ class NewtonSystem:
         return flat[:n].reshape(self.shape), flat[n:]
 
     def solve(
-        self, cells: np.ndarray, inventories: np.ndarray, rtol: float, max_iterations: int
+        self, cells: np.ndarray, inventories: np.ndarray, rtol: float, max_iterations: int, stop_when_stagnant: bool = False
     ) -> tuple[np.ndarray, np.ndarray, KrylovReport]:
         """``(δ, δλ)`` for the right-hand sides of the cell rows (N, n_cells) and inventory rows (N,).
 
         Right-preconditioned GMRES, started from ``y₀ = rhs`` (i.e. ``δ₀ = P⁻¹ rhs``):
         the inventory rows are the same in operator and preconditioner, so every
         Krylov residual vanishes on them and the inventories are met to round-off.
+        ``stop_when_stagnant``: see :func:`popbal.mixture.krylov.gmres`.
         """
         precondition = self.preconditioner.apply
         n = cells.size
@@ -276,6 +277,6 @@ class NewtonSystem:
             return out
 
         flat = np.concatenate((cells.ravel(), inventories))
-        y, report = gmres(preconditioned, flat, flat, rtol, max_iterations, self.workspace)
+        y, report = gmres(preconditioned, flat, flat, rtol, max_iterations, self.workspace, stop_when_stagnant)
         delta, multipliers = precondition(*self._split(y))
         return delta, multipliers, report

@@ -196,6 +196,8 @@ class MixtureNewton:
         self._coupled_checked = False
         #: Whether the last :meth:`update`'s GMRES met its tolerance.
         self.converged = True
+        #: GMRES iterations of every :meth:`update` so far, those of failed solves included.
+        self.krylov_iterations = 0
 
     def inventory_excess(self, phi: np.ndarray) -> np.ndarray:
         """``I_k(φ) − I_k^target`` per class, m²."""
@@ -265,6 +267,7 @@ class MixtureNewton:
         rtol: float,
         jacobian: ExchangeState | None = None,
         max_krylov: int = MAX_KRYLOV_ITERATIONS,
+        stop_when_stagnant: bool = False,
     ) -> tuple[np.ndarray, np.ndarray, int]:
         """Newton update ``(δ, δλ)`` for the cell equations (N, n_cells, m²/s) and its GMRES iterations.
 
@@ -274,21 +277,23 @@ class MixtureNewton:
         linearised corrected scheme), the preconditioner always those of ``state``
         (non-negative: an M-matrix per class). If a reused preconditioner lets GMRES
         fail within ``max_krylov`` iterations, it is refactorised and the solve repeated;
-        :attr:`converged` says whether the last solve met ``rtol``.
+        :attr:`converged` says whether the last solve met ``rtol``. With ``stop_when_stagnant`` a solve gives up
+        as soon as it cannot reach ``rtol`` in ``max_krylov`` iterations (:func:`popbal.mixture.krylov.hopeless`).
         """
         start = time.perf_counter()
         excess = -self.inventory_excess(state.phi)
         linear = state if jacobian is None else jacobian
         reused = self._reusable()
         system = NewtonSystem(self.exchange, linear, inverse_step, reused or self._refactorise(state, inverse_step), self.workspace)
-        delta, multipliers, report = system.solve(-equations, excess, rtol, max_krylov)
+        delta, multipliers, report = system.solve(-equations, excess, rtol, max_krylov, stop_when_stagnant)
         total, fresh = report.iterations, reused is None
         if reused is not None and not report.converged:
             fresh = True
             system = NewtonSystem(self.exchange, linear, inverse_step, self._refactorise(state, inverse_step), self.workspace)
-            delta, multipliers, report = system.solve(-equations, excess, rtol, max_krylov)
+            delta, multipliers, report = system.solve(-equations, excess, rtol, max_krylov, stop_when_stagnant)
             total += report.iterations
         self._last_iterations, self.converged = report.iterations, report.converged
+        self.krylov_iterations += total
         if fresh:
             self._choose_preconditioner(state, report.iterations)
         self._timings["linear_solves"] += time.perf_counter() - start
@@ -591,7 +596,14 @@ def steady_newton(
             equations = iterate.equations(volume)
             rtol = forcing_term(residual) if forcing is None else forcing
             limit = MAX_KRYLOV_ITERATIONS if inverse_step == 0.0 else PSEUDO_STEP_KRYLOV_LIMIT
-            delta, multipliers, krylov = newton.update(iterate.state, equations, inverse_step, rtol, jacobian, limit)
+            # Where the scheme follows the iterate (the corrected iteration), GMRES at finite Δt gives up at a restart
+            # once its rate cannot reach rtol within the limit (popbal.mixture.krylov.hopeless). The corrected
+            # iteration's first step from Δt = 1e6 s stagnates at each Δt it cuts through: on the default field at
+            # τ = 1e-12 s (1 : 2 mixture) four solves gave up after 40 iterations instead of running 100. Not for a
+            # fixed scheme: in a nearly sharp column (1 : 4.9 at τ = 1e-6 s) the path giving up took there left
+            # Σφ = 1 only to 4e-11.
+            stagnant = inverse_step > 0.0 and refresh is not None
+            delta, multipliers, krylov = newton.update(iterate.state, equations, inverse_step, rtol, jacobian, limit, stagnant)
             report.krylov_iterations += krylov
             if not newton.converged and inverse_step > 0.0:
                 step *= KRYLOV_FAILURE_CUT

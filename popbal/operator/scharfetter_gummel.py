@@ -46,13 +46,18 @@ def bernoulli_scalar(x: float) -> float:  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
-def bernoulli_slope_scalar(x: float) -> float:  # pragma: no cover - compiled
-    """``B'(x)`` of one number, in [−1, 0]: ``B (1 − B − x) / x``, a series near zero."""
+def _slope_of(x: float, value: float) -> float:  # pragma: no cover - compiled
+    """``B'(x)`` from ``value = B(x)``: ``B (1 − B − x) / x``, a series near zero."""
     if abs(x) < _SLOPE_SERIES_THRESHOLD:
         x2 = x * x
         return -0.5 + x * (1.0 / 6.0 - x2 * (1.0 / 180.0 - x2 / 5040.0))
-    value = bernoulli_scalar(x)
     return value * (1.0 - value - x) / x
+
+
+@numba.njit(cache=True)
+def bernoulli_slope_scalar(x: float) -> float:  # pragma: no cover - compiled
+    """``B'(x)`` of one number, in [−1, 0]."""
+    return _slope_of(x, bernoulli_scalar(x))
 
 
 #: Cell Péclet number beyond which a fitted face is upwind (``e^{−745}`` underflows to zero).
@@ -66,14 +71,20 @@ def fitted_face(velocity: float, diffusivity: float, spacing: float) -> tuple[fl
     Upwind where the diffusivity is zero (``∂a/∂v`` is then the step function, ½ at v = 0) and
     where the cell Péclet number ``|v h / D|`` exceeds :data:`UPWIND_PECLET`: there ``e^{−|x|}``
     underflows, so upwind is the fitted flux in floating point, and ``v h / D`` itself would
-    overflow for a subnormal D.
+    overflow for a subnormal D. One exponential serves both coefficients: ``B(−x) = B(x) + x``, with the
+    smaller of the two evaluated and ``|x|`` added to it (no cancellation), and ``B'`` from ``B``.
     """
     if diffusivity > 0.0 and abs(velocity) * spacing < UPWIND_PECLET * diffusivity:
         x = velocity * spacing / diffusivity
         scale = diffusivity / spacing
-        upper = bernoulli_scalar(x)
-        slope = bernoulli_slope_scalar(x)
-        return scale * bernoulli_scalar(-x), scale * upper, 1.0 + slope, (upper - x * slope) / spacing
+        if x >= 0.0:
+            upper = bernoulli_scalar(x)
+            lower = upper + x
+        else:
+            lower = bernoulli_scalar(-x)
+            upper = lower - x
+        slope = _slope_of(x, upper)
+        return scale * lower, scale * upper, 1.0 + slope, (upper - x * slope) / spacing
     if velocity > 0.0:
         return velocity, 0.0, 1.0, 0.0
     if velocity < 0.0:
