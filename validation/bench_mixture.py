@@ -307,9 +307,9 @@ def scaling_report(class_counts: tuple[int, ...], results: dict[int, dict[str, d
     lines = [
         "# Mixture steady state: cost against the number of classes",
         "",
-        f"Measured by `validation/bench_mixture.py` on a machine of {os.cpu_count()} cores shared with other work",
-        "(a long DEM run at nice 19 holds one core; each row gives the 1-min load average when it started, and CPU",
-        "time is the cost measure next to wall time). Default field 248 × 50 (12 400 cells), log-normal classes",
+        f"Measured by `validation/bench_mixture.py` on a machine of {os.cpu_count()} cores (each row gives the 1-min",
+        "load average when it started; popbal's solves run on both cores, so CPU time adds both threads' time and the",
+        "wall time on an otherwise idle machine is the cost measure). Default field 248 × 50 (12 400 cells), log-normal classes",
         "(median 1, σ = 0.3 of ln s, truncated at ±3σ), default c, τ, closures (fick, harmonic scaling,",
         "`DEFAULT_SEGREGATION`), well-mixed start, each case in a fresh process. The default call is",
         "`steady_mixture(field, classes)`: adapted grids (`resolution='auto'`), which first solve the field's own grid",
@@ -369,8 +369,8 @@ def scaling_report(class_counts: tuple[int, ...], results: dict[int, dict[str, d
             if target is not None:
                 r = results[n][label]
                 parts.append(
-                    f"{n} classes ≤ {target:.0f} s: {r['wall']:.1f} s wall ({'met' if r['wall'] <= target else 'missed'}), "
-                    f"{r['cpu']:.1f} s CPU ({'met' if r['cpu'] <= target else 'missed'}, load {r['load']:.2f})"
+                    f"{n} classes ≤ {target:.0f} s: {r['wall']:.1f} s wall ({'met' if r['wall'] <= target else 'missed'}; "
+                    f"{r['cpu']:.1f} s CPU, load {r['load']:.2f})"
                 )
         if 256 in done:
             peak = results[256][label]["peak"]
@@ -386,25 +386,25 @@ def scaling_report(class_counts: tuple[int, ...], results: dict[int, dict[str, d
         measured = [results[n][label] for label in ("default call", "default call, POPBAL_BLAS_THREADS=1") if label in results[n]]
         if target is None or not measured:
             continue
-        best = min(measured, key=lambda r: r["cpu"])
-        if best["cpu"] <= target:
+        best = min(measured, key=lambda r: r["wall"])
+        if best["wall"] <= target:
             continue
         t, fast = best["timings"], results[n].get("exponential fitting, no estimate")
         verdicts.append(
-            f"* {n} classes missed: best {best['cpu']:.1f} s CPU ({best['wall']:.1f} s wall at load {best['load']:.2f}) against "
+            f"* {n} classes missed: best {best['wall']:.1f} s wall ({best['cpu']:.1f} s CPU, load {best['load']:.2f}) against "
             f"{target:.0f} s. Bounded by the per-iteration cost on the fine grid: linear solves {t['linear_solves']:.1f} s wall "
             f"(preconditioner solves {t['preconditioner_solves']:.1f} s, Jacobian products {t['jacobian']:.1f} s), exchange "
             f"evaluations {t['exchange']:.1f} s, factorisations {t['factorisation']:.1f} s, of {best['fine_wall']:.1f} s; the "
             f"second solve {best['second_wall']:.1f} s"
-            + (f"; the exponential-fitting fast path alone costs {fast['cpu']:.1f} s CPU" if fast else "")
+            + (f"; the exponential-fitting fast path alone takes {fast['wall']:.1f} s wall" if fast else "")
             + "."
         )
     on_field = [n for n in counts if FIELD_LABEL in results[n] and "default call" in results[n]]
     if on_field:
-        ratios = [(n, results[n]["default call"]["cpu"], results[n][FIELD_LABEL]["cpu"]) for n in on_field]
+        ratios = [(n, results[n]["default call"]["wall"], results[n][FIELD_LABEL]["wall"]) for n in on_field]
         verdicts.append(
             f"* the default call (adapted grids) against the field's own grid (measured up to {FIELD_MAX_CLASSES} classes): "
-            + "; ".join(f"{n} classes {auto:.1f} s CPU against {field:.1f} s ({auto / field:.2f}×)" for n, auto, field in ratios)
+            + "; ".join(f"{n} classes {auto:.1f} s wall against {field:.1f} s ({auto / field:.2f}×)" for n, auto, field in ratios)
             + "."
         )
     missing = [n for n in class_counts if n not in results]
@@ -416,8 +416,9 @@ def scaling_report(class_counts: tuple[int, ...], results: dict[int, dict[str, d
         *verdicts,
         *([f"* not measured: {', '.join(map(str, missing))} classes."] if missing else []),
         "",
-        "A load of 2 or more on 2 cores leaves a process about one core or less, so wall times above the CPU",
-        "times measure the machine's other work; the CPU time is what the solve costs on a core of its own.",
+        "The load average also counts this run's own earlier rows (their solves run on two threads), so it rises",
+        "through a run with nothing else on the machine. The default call and its one-BLAS-thread twin do the same",
+        "arithmetic: their difference is how far this machine's speed drifts within minutes.",
         f"At the end: {machine()}.",
     ]
     return "\n".join(lines) + "\n"

@@ -1,22 +1,25 @@
-"""Independent solves on one thread or side by side: the mixture preconditioner's groups and the intruder's sizes (issue 21).
+"""Independent solves on one thread or side by side: the mixture preconditioner's groups and face loops, the intruder's sizes (issue 21).
 
 The preconditioner (:class:`popbal.mixture.linear.ClassPreconditioner`) factorises and solves one own-class
 operator per group of classes; SuperLU releases the GIL, so the groups run on
-:func:`popbal.numerics.solver_threads.solver_threads` threads (numba's count). This script measures, on the
-default 248 × 50 field with log-normal classes (median 1, σ = 0.3 of ln s), with that count and with the groups
-held on the calling thread (``solver_threads`` replaced by one; numba's face loops are untouched, so only the
-groups differ), interleaved so that the host's drift touches both alike:
+:func:`popbal.numerics.solver_threads.solver_threads` threads (numba's count), and so do the ranges of faces of the
+exchange's two compiled face loops (:func:`popbal.mixture.kernels.on_face_ranges`). This script measures, on the
+default 248 × 50 field with log-normal classes (median 1, σ = 0.3 of ln s), with that count and with every task
+held on the calling thread (``solver_threads`` replaced by one), interleaved so that the host's drift touches
+both alike:
 
 1. the well-mixed state's preconditioner: one factorisation and one application to random right-hand sides,
    median of :data:`REPEATS`;
-2. the default call ``steady_mixture(default_field(), size_classes(lognormal=(1, 0.3), n=N))`` (corrected scheme,
+2. the exchange evaluation (common drifts, fluxes and Jacobian factors) and one Jacobian product of a varied
+   composition, median of :data:`REPEATS`;
+3. the default call ``steady_mixture(default_field(), size_classes(lognormal=(1, 0.3), n=N))`` (corrected scheme,
    error estimate), median and range of :data:`CALL_REPEATS`: wall and CPU time, the time in preconditioner
    solves and factorisations, GMRES iterations, and the largest difference of the class maps between the two
    settings (the groups' arithmetic does not depend on the thread, so it is round-off);
-3. ``steady_intruder`` of the five sizes of the paper's figure 3 (:data:`INTRUDER_SIZES`) on the default field and on
+4. ``steady_intruder`` of the five sizes of the paper's figure 3 (:data:`INTRUDER_SIZES`) on the default field and on
    the specification model's field, whose sizes :func:`popbal.steady_intruder` solves side by side: wall and CPU
    time, median and range of :data:`INTRUDER_REPEATS`, and the largest difference of the densities;
-4. ``evolve_intruder(default_field(), 4.9, 10 s, dt=0.05 s)``, whose error estimate's second run goes beside the
+5. ``evolve_intruder(default_field(), 4.9, 10 s, dt=0.05 s)``, whose error estimate's second run goes beside the
    answer's: the same measures.
 
 Run: ``python validation/bench_solver_threads.py [--classes 16,64] [--conditions TEXT]`` (about 7 minutes on 2
@@ -102,6 +105,37 @@ def preconditioner_rows(n_classes: int) -> list[str]:
         f"| {n_classes} | {len(groups)} | {name} | {1e3 * np.median(factorise[name]):.0f} | "
         f"{1e3 * np.median(apply[name]):.1f} | {_difference(answers[name], first):.1e} |"
         for name in _settings()
+    ]
+
+
+@limited_threads
+def face_loop_rows(n_classes: int) -> list[str]:
+    """Median times of one exchange evaluation and one Jacobian product in both settings, and their differences."""
+    field = popbal.default_field()
+    classes = size_classes(lognormal=(1.0, 0.3), n=n_classes)
+    _, _, phi, newton = mixture_problem(field, classes, None, mixture_model(model_of_call(None)))
+    rng = np.random.default_rng(2)
+    phi = phi * (1.0 + 0.3 * rng.random(phi.shape))
+    phi /= phi.sum(axis=0)  # a composition that varies from cell to cell, as during a solve
+    exchange = newton.exchange
+    guess = exchange.evaluate(phi).drift
+    x = rng.standard_normal(phi.shape)
+    times: dict[str, dict[str, list[float]]] = {name: {"evaluation": [], "product": []} for name in _settings()}
+    answers = {}
+    for name in _interleaved(REPEATS):
+        start = time.perf_counter()
+        state = exchange.evaluate(phi, guess)
+        times[name]["evaluation"].append(time.perf_counter() - start)
+        start = time.perf_counter()
+        product = exchange.jacobian_product(state, x)
+        times[name]["product"].append(time.perf_counter() - start)
+        answers[name] = (state.residual, product)
+    first = next(iter(answers.values()))
+    pairs = n_classes * exchange.geometry.n_faces
+    return [
+        f"| {n_classes} | {pairs} | {name} | {1e3 * np.median(entry['evaluation']):.1f} | {1e3 * np.median(entry['product']):.2f} | "
+        f"{max(_difference(answers[name][0], first[0]), _difference(answers[name][1], first[1])):.1e} |"
+        for name, entry in times.items()
     ]
 
 
@@ -207,6 +241,13 @@ def main(argv: list[str] | None = None) -> None:
         lines += preconditioner_rows(n_classes)
         print("\n".join(lines[-2:]), flush=True)
     lines += _section(
+        f"The exchange's face loops at a varied composition (median of {REPEATS})",
+        ["classes", "face-class pairs", "setting", "evaluation (ms)", "Jacobian product (ms)", "max rel. difference"],
+    )
+    for n_classes in sorted(set(counts) | {4, 256}):
+        lines += face_loop_rows(n_classes)
+        print("\n".join(lines[-2:]), flush=True)
+    lines += _section(
         f"The default call `steady_mixture(default_field(), classes)` (median and range of {CALL_REPEATS}, interleaved)",
         ["classes", "setting", "wall (s)", "CPU (s)", "preconditioner solves (s)", "factorisations (s)", "GMRES", "max difference of φ"],
     )
@@ -229,7 +270,7 @@ def main(argv: list[str] | None = None) -> None:
     lines += [
         "",
         "The preconditioner parts are the fine grid's (the estimate's coarser solve is in the wall and CPU times); CPU time "
-        "adds both threads' time.",
+        "adds both threads' time. The face loops' differences compare the residual and the product.",
         "",
         f"In all {time.perf_counter() - start:.0f} s; load average {os.getloadavg()[0]:.1f} at the end.",
     ]

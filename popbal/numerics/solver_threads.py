@@ -4,8 +4,8 @@ These are independent solves that one core would do in turn while the other idle
 at one thread inside popbal's solves, :mod:`popbal.threads`):
 
 * the mixture's preconditioner factorises and solves one own-class operator per group of classes
-  (:class:`popbal.mixture.linear.ClassPreconditioner`; the face loops below
-  :data:`popbal.mixture.kernels.PARALLEL_FACE_CLASSES` run serially);
+  (:class:`popbal.mixture.linear.ClassPreconditioner`), and the exchange's compiled face loops, which release the
+  GIL too, run on ranges of faces (:func:`popbal.mixture.kernels.on_face_ranges`);
 * :func:`popbal.steady_intruder` solves each size ratio on a grid of its own;
 * :func:`popbal.evolve_intruder` runs its error estimate's second resolution beside the answer's;
 * :func:`popbal.fit_law` checks its optimum with a converged solve of every size, each with its own model.
@@ -35,10 +35,12 @@ import numba
 T = TypeVar("T")
 R = TypeVar("R")
 
-#: Unknowns of one task (cells × classes of a group's solve) from which tasks run on the pool: the groups of the
-#: default field's 248 × 50 grid (12 400 cells) run there where a group holds two classes or more, those of small grids (the tests'
-#: 10²–10³ cells) stay on the calling thread, where a solve is not much longer than a hand-over to another thread.
-#: A choice, not a measured optimum: ``validation/results/bench_solver_threads.md`` measures the default field only.
+#: Unknowns of one task (cells × classes of a group's solve, face-class pairs of a range of faces) from which tasks
+#: run on the pool: the groups of the default field's 248 × 50 grid (12 400 cells) run there where a group holds two
+#: classes or more, and its face loops (four ranges on 2 threads) from four classes on; those of small grids (the
+#: tests' 10²–10³ cells) stay on the calling thread, where a task is not much longer than a hand-over to another
+#: thread. A choice, not a measured optimum: ``validation/results/bench_solver_threads.md`` measures the default
+#: field only.
 THREADED_UNKNOWNS = 20_000
 
 #: Name prefix of the pool's threads.
