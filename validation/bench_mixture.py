@@ -441,7 +441,7 @@ def run_scaling(class_counts: tuple[int, ...]) -> None:
             print(
                 f"{n:>3} classes, {label}: {r['wall']:.1f} s wall, {r['cpu']:.1f} s CPU (load {r['load']:.2f}), {r['newton']} Newton "
                 f"steps, {r['picard']} corrected steps, {r['krylov']} GMRES iterations, residual {r['residual']:.1e}, "
-                f"peak RSS {r['peak']:.0f} MB",
+                f"peak RSS {r['peak']:.0f} MB ({r['baseline']:.0f} MB before the solve)",
                 flush=True,
             )
         text = scaling_report(class_counts, results)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.linalg import splu
@@ -12,22 +13,55 @@ from scipy.sparse.linalg import splu
 #: right-hand side gives a non-negative solution up to round-off in the pivots.
 _SUPERLU_OPTIONS = dict(diag_pivot_thresh=0.0, options=dict(SymmetricMode=True))
 
-#: Bytes of right-hand sides solved together in one triangular sweep (16 columns of the default 248 × 50
-#: grid). SuperLU's multi-column solve reuses each supernode of the factors across the columns, but once the
-#: block of columns outgrows the caches the cost per column grows again. At one BLAS thread the mixture
-#: preconditioner of 256 classes on that grid (4 groups of 64) applies 10–30 % faster than in whole groups
-#: (the spread is the host's, between runs), those of 16 and 64 classes (groups of 4 and 16) are unchanged
-#: (``validation/bench_lu_block.py``).
-SOLVE_BLOCK_BYTES = 1_600_000
+#: Right-hand sides from which a solve sweeps SuperLU's factors with popbal's compiled loops (:func:`_lu_sweeps`)
+#: instead of SuperLU's own solve. Its supernodal solve is the faster for a few columns; for many, a loop over the
+#: non-zeros of the factors that updates all columns of a row at once (contiguous, vectorised) is. On the default
+#: 248 × 50 grid the mixture preconditioner's groups hold 4, 16 and 64 classes for 16, 64 and 256 classes
+#: (``validation/results/bench_lu_block.md`` times both ways).
+COMPILED_SOLVE_COLUMNS = 8
 
 
-def columns_per_sweep(rows: int, itemsize: int = 8) -> int:
-    """Right-hand sides of ``rows`` entries of ``itemsize`` bytes solved in one sweep (:data:`SOLVE_BLOCK_BYTES`), at least 1.
+@numba.njit(cache=True, nogil=True)
+def _lu_sweeps(
+    lower_pointers: np.ndarray,
+    lower_rows: np.ndarray,
+    lower_values: np.ndarray,
+    upper_pointers: np.ndarray,
+    upper_rows: np.ndarray,
+    upper_values: np.ndarray,
+    diagonal: np.ndarray,
+    gather: np.ndarray,
+    scatter: np.ndarray,
+    rhs: np.ndarray,
+    out: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    """``out = A⁻¹ rhs`` (n, m) from the factors ``L U`` of the permuted ``A``: column-oriented sweeps, all m columns
+    of a row updated together.
 
-    >>> columns_per_sweep(12_400)  # the default 248 × 50 grid, float64
-    16
+    ``lower_*`` hold the strictly lower part of L (its unit diagonal implied) and ``upper_*`` the strictly
+    upper part of U (CSC: pointers, row indices, values), ``diagonal`` U's diagonal. The factorised system is
+    ``L U w = z`` with ``z[gather[1, i]] = rhs[gather[0, i]]``, and ``out[scatter[0, i]] = w[scatter[1, i]]``.
     """
-    return max(1, SOLVE_BLOCK_BYTES // (itemsize * rows))
+    n, m = rhs.shape
+    w = np.empty((n, m))
+    for i in range(n):
+        w[gather[1, i]] = rhs[gather[0, i]]
+    for j in range(n):
+        for p in range(lower_pointers[j], lower_pointers[j + 1]):
+            i = lower_rows[p]
+            value = lower_values[p]
+            for c in range(m):
+                w[i, c] -= value * w[j, c]
+    for j in range(n - 1, -1, -1):
+        for c in range(m):
+            w[j, c] /= diagonal[j]
+        for p in range(upper_pointers[j], upper_pointers[j + 1]):
+            i = upper_rows[p]
+            value = upper_values[p]
+            for c in range(m):
+                w[i, c] -= value * w[j, c]
+    for i in range(n):
+        out[scatter[0, i]] = w[scatter[1, i]]
 
 
 class OrderedLU:
@@ -66,15 +100,27 @@ class _PermutedLU:
     def __init__(self, lu, permutation: np.ndarray | None) -> None:
         self._lu = lu
         self._permutation = permutation
+        self._sweeps: tuple[np.ndarray, ...] | None = None
+
+    def _factors(self) -> tuple[np.ndarray, ...]:
+        """SuperLU's factors for :func:`_lu_sweeps`, taken out on the first solve that sweeps them (copies: 12 bytes a non-zero)."""
+        if self._sweeps is None:
+            lower = sp.tril(self._lu.L, k=-1, format="csc")
+            upper = sp.triu(self._lu.U, k=1, format="csc")
+            # scipy: Pr A Pc = L U, so L U w = z with z[perm_r[i]] = b[i] and x[i] = w[perm_c[i]]; the ordering
+            # of OrderedLU (A[p][:, p] factorised) maps b[p[i]] and x[p[i]] in their place
+            rows = np.arange(self._lu.shape[0]) if self._permutation is None else self._permutation
+            self._sweeps = (
+                lower.indptr, lower.indices, lower.data, upper.indptr, upper.indices, upper.data, self._lu.U.diagonal(),
+                np.stack((rows, self._lu.perm_r)), np.stack((rows, self._lu.perm_c)),
+            )  # fmt: skip
+        return self._sweeps
 
     def solve(self, rhs: np.ndarray) -> np.ndarray:
-        """``A⁻¹ rhs`` for ``rhs`` of shape (n,) or (n, m), the columns in blocks of :data:`SOLVE_BLOCK_BYTES`."""
-        columns = columns_per_sweep(rhs.shape[0], rhs.itemsize)
-        if rhs.ndim == 2 and rhs.shape[1] > columns:
-            out = np.empty(rhs.shape, order="F")
-            for first in range(0, rhs.shape[1], columns):
-                block = slice(first, first + columns)
-                out[:, block] = self.solve(rhs[:, block])
+        """``A⁻¹ rhs`` for ``rhs`` of shape (n,) or (n, m); from :data:`COMPILED_SOLVE_COLUMNS` columns by :func:`_lu_sweeps`."""
+        if rhs.ndim == 2 and rhs.shape[1] >= COMPILED_SOLVE_COLUMNS:
+            out = np.empty(rhs.shape)
+            _lu_sweeps(*self._factors(), np.ascontiguousarray(rhs, dtype=float), out)
             return out
         if self._permutation is None:
             return self._lu.solve(rhs)

@@ -1,5 +1,10 @@
-"""Multi-column solves of :class:`popbal.numerics.sparse_lu.OrderedLU` factors run in blocks of columns and give
-the same answer as one sweep over all columns, for the first (ordering) and later (reused ordering) factors."""
+"""Multi-column solves of :class:`popbal.numerics.sparse_lu.OrderedLU` factors from
+:data:`~popbal.numerics.sparse_lu.COMPILED_SOLVE_COLUMNS` columns on sweep SuperLU's factors with popbal's compiled
+loops; they give SuperLU's own answer, for the first (ordering) and later (reused ordering) factors.
+
+Round-off budget: the same factors swept in another order, on a well-conditioned M-matrix (a diagonal of 1e-3
+beside face rates of 1–2): 1e-13 relative to the largest entry of the answer, and a backward error of 1e-13
+against ‖A‖∞ ‖x‖∞ (a lost, misplaced or mis-permuted column gives O(1))."""
 
 import numpy as np
 import pytest
@@ -30,7 +35,7 @@ def _grid_m_matrix(nx: int, nz: int, seed: int) -> sp.csc_matrix:
 
 
 @pytest.mark.parametrize("which", ["first", "reused ordering"])
-def test_blocked_columns_equal_one_sweep_and_solve_the_system(which: str, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_compiled_sweeps_give_superlus_answer_and_solve_the_system(which: str, monkeypatch: pytest.MonkeyPatch) -> None:
     matrix = _grid_m_matrix(12, 7, 3)
     lu = OrderedLU()
     factors = lu.factorize(matrix)
@@ -38,24 +43,25 @@ def test_blocked_columns_equal_one_sweep_and_solve_the_system(which: str, monkey
         factors = lu.factorize((matrix * 1.5).tocsc())
         matrix = matrix * 1.5
     rhs = np.asfortranarray(np.random.default_rng(4).random((matrix.shape[0], 11)))
-    monkeypatch.setattr(sparse_lu, "SOLVE_BLOCK_BYTES", 1 << 62)
-    whole = factors.solve(rhs)
-    widths = []
+    monkeypatch.setattr(sparse_lu, "COMPILED_SOLVE_COLUMNS", 1 << 62)
+    superlu = factors.solve(rhs)
+    monkeypatch.setattr(sparse_lu, "COMPILED_SOLVE_COLUMNS", 8)
+    calls = []
 
-    class Spy:  # SuperLU's factors, recording how many columns each sweep gets
+    class Spy:  # SuperLU's factors, recording whether its own solve ran
         def __init__(self, lu) -> None:
             self.lu = lu
+            self.L, self.U, self.perm_r, self.perm_c, self.shape = lu.L, lu.U, lu.perm_r, lu.perm_c, lu.shape
 
         def solve(self, b: np.ndarray) -> np.ndarray:
-            widths.append(b.shape[1])
+            calls.append(b.shape)
             return self.lu.solve(b)
 
     monkeypatch.setattr(factors, "_lu", Spy(factors._lu))
-    monkeypatch.setattr(sparse_lu, "SOLVE_BLOCK_BYTES", 3 * 8 * matrix.shape[0])  # three columns per sweep
-    blocked = factors.solve(rhs)
-    assert widths == [3, 3, 3, 2]
-    # columns are independent: the blocked answer is the whole sweep's to round-off, and solves A x = b with a
-    # backward error of round-off size (the residual against ‖A‖∞ ‖x‖∞; a lost or misplaced column gives O(1))
-    assert np.abs(blocked - whole).max() <= 1e-13 * np.abs(whole).max()
-    scale = abs(matrix).sum(axis=1).max() * np.abs(blocked).max()
-    assert np.abs(matrix @ blocked - rhs).max() <= 1e-13 * scale
+    swept = factors.solve(rhs)
+    few = factors.solve(rhs[:, :3])
+    assert calls == [(matrix.shape[0], 3)]  # 11 columns swept by the compiled loops, 3 by SuperLU
+    assert np.abs(swept - superlu).max() <= 1e-13 * np.abs(superlu).max()
+    assert np.abs(few - superlu[:, :3]).max() <= 1e-13 * np.abs(superlu).max()
+    scale = abs(matrix).sum(axis=1).max() * np.abs(swept).max()
+    assert np.abs(matrix @ swept - rhs).max() <= 1e-13 * scale
