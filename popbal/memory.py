@@ -37,10 +37,12 @@ ITERATIVE_BYTES_PER_CELL = 2500.0
 #: Bytes per cell of the marker and FTLE interpolation tables (measured 1320 at 2e5 cells).
 LAGRANGIAN_BYTES_PER_CELL = 1500.0
 #: Steady mixture Newton solve: ``a + b k`` bytes per cell for k size classes (measured above the
-#: interpreter's baseline by ``validation/bench_mixture.py``: 126, 250, 554 and 1 591 MB for k = 4, 16,
-#: 64 and 256 on 12 400 cells, i.e. 10 200 … 128 000 B per cell; a and b bound every point).
-MIXTURE_BYTES_PER_CELL = 16_000.0
-MIXTURE_BYTES_PER_CELL_AND_CLASS = 700.0
+#: interpreter's baseline by ``validation/bench_mixture.py``, whose lines print each case's peak RSS and its RSS
+#: before the solve; the peak of ``bench_mixture.md`` less 175 MB, the largest row of each k: 220, 538, 1 221 and
+#: 3 355 MB for k = 4, 16, 64 and 256 on 12 400 cells, i.e. 17 700 … 271 000 B per cell, with the
+#: preconditioner's groups factorised two at a time; a and b bound every point, by 7 % where closest, at 64).
+MIXTURE_BYTES_PER_CELL = 32_000.0
+MIXTURE_BYTES_PER_CELL_AND_CLASS = 1_150.0
 #: Bytes per LU non-zero including SuperLU's working memory (measured: 4.0 GB peak for
 #: 1.3e8 non-zeros at 1.6 million cells), and the fill per cell, 6 log₂ n (measured
 #: 13–82 non-zeros per cell from 744 to 1.6 million cells: this bounds it from above).

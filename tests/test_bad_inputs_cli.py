@@ -157,9 +157,10 @@ def test_legal_but_too_large_grid_is_refused(capsys, monkeypatch) -> None:
 def test_mixture_memory_grows_with_the_classes(capsys, monkeypatch) -> None:
     monkeypatch.setattr(popbal.memory, "available_memory", lambda: SIXTEEN_GB)
     argv = ["mixture", "--lognormal", "1,0.3,256", "--grid", "1000x200"]
-    assert "a mixture solve of 256 size classes on 1000 × 200 cells needs about 39" in cli_error(argv, capsys)
-    # the estimate is linear in the classes (measured): 64 classes on the default grid fit in 1 GB
-    assert popbal.memory.task_memory_estimate((248, 50), "mixture", n_classes=64) < 1e9
+    assert "a mixture solve of 256 size classes on 1000 × 200 cells needs about 65" in cli_error(argv, capsys)
+    # the estimate is linear in the classes and bounds the measured peaks: 64 classes on the default grid
+    # peaked at 1 396 MB RSS, 175 MB of it there before the solve (validation/bench_mixture.py)
+    assert 1.22e9 < popbal.memory.task_memory_estimate((248, 50), "mixture", n_classes=64) < 1.5e9
 
 
 @pytest.mark.parametrize("server", ["http_server", "silent_server", "closed_port"])
