@@ -64,6 +64,36 @@ def _lu_sweeps(
         out[scatter[0, i]] = w[scatter[1, i]]
 
 
+@numba.njit(cache=True)
+def _strict_triangle(
+    pointers: np.ndarray, rows: np.ndarray, values: np.ndarray, below: bool
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover - compiled
+    """The entries of a CSC triangle strictly below (``below``) or above its diagonal, as CSC arrays, and the diagonal."""
+    n = pointers.size - 1
+    kept = np.zeros(n + 1, dtype=np.int64)
+    diagonal = np.zeros(n)
+    for j in range(n):
+        count = 0
+        for p in range(pointers[j], pointers[j + 1]):
+            i = rows[p]
+            if i == j:
+                diagonal[j] = values[p]
+            elif (i > j) == below:
+                count += 1
+        kept[j + 1] = kept[j] + count
+    out_rows = np.empty(kept[n], dtype=np.int64)
+    out_values = np.empty(kept[n])
+    for j in range(n):
+        q = kept[j]
+        for p in range(pointers[j], pointers[j + 1]):
+            i = rows[p]
+            if i != j and (i > j) == below:
+                out_rows[q] = i
+                out_values[q] = values[p]
+                q += 1
+    return kept, out_rows, out_values, diagonal
+
+
 class OrderedLU:
     """Factorises matrices that share one sparsity pattern, reusing the first ordering.
 
@@ -103,16 +133,16 @@ class _PermutedLU:
         self._sweeps: tuple[np.ndarray, ...] | None = None
 
     def _factors(self) -> tuple[np.ndarray, ...]:
-        """SuperLU's factors for :func:`_lu_sweeps`, taken out on the first solve that sweeps them (copies: 12 bytes a non-zero)."""
+        """SuperLU's factors for :func:`_lu_sweeps`, taken out on the first solve that sweeps them (copies: 16 bytes a non-zero)."""
         if self._sweeps is None:
-            lower = sp.tril(self._lu.L, k=-1, format="csc")
-            upper = sp.triu(self._lu.U, k=1, format="csc")
+            lower, upper = self._lu.L, self._lu.U
+            lower_parts = _strict_triangle(lower.indptr, lower.indices, lower.data, True)
+            upper_parts = _strict_triangle(upper.indptr, upper.indices, upper.data, False)
             # scipy: Pr A Pc = L U, so L U w = z with z[perm_r[i]] = b[i] and x[i] = w[perm_c[i]]; the ordering
             # of OrderedLU (A[p][:, p] factorised) maps b[p[i]] and x[p[i]] in their place
             rows = np.arange(self._lu.shape[0]) if self._permutation is None else self._permutation
             self._sweeps = (
-                lower.indptr, lower.indices, lower.data, upper.indptr, upper.indices, upper.data, self._lu.U.diagonal(),
-                np.stack((rows, self._lu.perm_r)), np.stack((rows, self._lu.perm_c)),
+                *lower_parts[:3], *upper_parts, np.stack((rows, self._lu.perm_r)), np.stack((rows, self._lu.perm_c)),
             )  # fmt: skip
         return self._sweeps
 
