@@ -105,8 +105,8 @@ def gmres(
     stop_when_stagnant : bool
         Give up at a restart where the last cycle's rate cannot reach the tolerance within ``max_iterations``
         (:func:`hopeless`), for a caller that has a better way on than the remaining iterations (the
-        pseudo-time Newton steps cut Δt). On the 31 × 6 field at τ = 1e-12 s (1 : 2 mixture) 20 of the 22
-        failed solves were stagnant after the first cycle of 40 iterations: 1 200 of 5 831 GMRES iterations.
+        pseudo-time Newton steps cut Δt): where the preconditioner does not fit the operator, GMRES stagnates
+        from its first cycle on, and running out the limit only delays the cut.
 
     Returns
     -------

@@ -597,11 +597,11 @@ def steady_newton(
             rtol = forcing_term(residual) if forcing is None else forcing
             limit = MAX_KRYLOV_ITERATIONS if inverse_step == 0.0 else PSEUDO_STEP_KRYLOV_LIMIT
             # Where the scheme follows the iterate (the corrected iteration), GMRES at finite Δt gives up at a restart
-            # once its rate cannot reach rtol within the limit (popbal.mixture.krylov.hopeless). The corrected
-            # iteration's first step from Δt = 1e6 s stagnates at each Δt it cuts through: on the default field at
-            # τ = 1e-12 s (1 : 2 mixture) four solves gave up after 40 iterations instead of running 100. Not for a
-            # fixed scheme: in a nearly sharp column (1 : 4.9 at τ = 1e-6 s) the path giving up took there left
-            # Σφ = 1 only to 4e-11.
+            # once its rate cannot reach rtol within the limit (popbal.mixture.krylov.hopeless): the corrected
+            # iteration's first step from Δt = 1e6 s stagnates at each Δt it cuts through (the τ = 1e-12 s mixtures
+            # of validation/results/adaptive_limits.md). Not for a fixed scheme: in a nearly sharp column (1 : 4.9
+            # at τ = 1e-6 s, tests/test_mixture_sharp_segregation.py) the path giving up took there left Σφ = 1
+            # only to 4e-11.
             stagnant = inverse_step > 0.0 and refresh is not None
             delta, multipliers, krylov = newton.update(iterate.state, equations, inverse_step, rtol, jacobian, limit, stagnant)
             report.krylov_iterations += krylov

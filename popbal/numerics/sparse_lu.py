@@ -1,4 +1,4 @@
-"""Sparse LU of M-matrices with a fill-reducing ordering computed once per sparsity pattern."""
+"""Sparse LU of M-matrices with a fill-reducing ordering computed once per sparsity pattern; compiled sweeps of its factors."""
 
 from __future__ import annotations
 
