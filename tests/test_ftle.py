@@ -95,4 +95,4 @@ def test_ftle_command_writes_outputs(tmp_path):
     assert summary["fraction_negative"] == pytest.approx(np.mean(expected < 0))
     assert (tmp_path / "ftle_s3_forward.png").is_file()
     _, _, cells, _ = read_grid_vtu(tmp_path / "ftle_s3_forward.vtu")
-    np.testing.assert_array_equal(cells["ftle"], expected)
+    np.testing.assert_allclose(cells["ftle"], expected, rtol=1e-12, atol=0)

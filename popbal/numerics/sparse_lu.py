@@ -150,7 +150,7 @@ class _PermutedLU:
         """``A⁻¹ rhs`` for ``rhs`` of shape (n,) or (n, m); from :data:`COMPILED_SOLVE_COLUMNS` columns by :func:`_lu_sweeps`."""
         if rhs.ndim == 2 and rhs.shape[1] >= COMPILED_SOLVE_COLUMNS:
             out = np.empty(rhs.shape)
-            _lu_sweeps(*self._factors(), np.ascontiguousarray(rhs, dtype=float), out)
+            _lu_sweeps(*self._factors(), np.asarray(rhs, dtype=float), out)  # any layout: the sweeps gather its rows
             return out
         if self._permutation is None:
             return self._lu.solve(rhs)
